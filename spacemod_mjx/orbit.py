@@ -1,0 +1,345 @@
+"""Translational orbital dynamics in float32, relative to a circular reference orbit.
+
+A point's state is kept relative to a reference point P(t) on a circular Kepler
+orbit of radius R: rho = r - r_P and v = dr/dt - dr_P/dt, both on ECI axes (a
+non-rotating frame translating with P). Then
+
+    d2rho/dt2 = g(r_P + rho) - g(r_P) + a_ext,    g(r) = -mu r / |r|^3.
+
+At 7,000 km a float32 ulp is 0.5 m; offsets of tens to hundreds of km keep
+millimetre-to-centimetre resolution, and the compensated (hi + lo) accumulation
+below keeps the state itself to far better than that. See DESIGN.md,
+"Physics / Frames and float32".
+
+JAX functions are pure, unbatched and vmappable; they run in float32 and never
+need jax_enable_x64. Functions named in the "host" section use numpy float64
+and exist for setting up states and for checking against a float64 reference.
+"""
+from __future__ import annotations
+
+import flax.struct
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+MU_EARTH = 3.986004418e14  # m^3/s^2 (EGM2008 / WGS-84 GM)
+G0 = 9.80665  # m/s^2, standard gravity (for I_sp * g0)
+R_REF_DEFAULT = 6_971_393.0  # m; exactly representable in float32
+
+# 2*pi split for Cody-Waite reduction: _TWO_PI_HI has 16 significant bits, so
+# k * _TWO_PI_HI is exact in float32 for |k| < 2**8, i.e. t < ~1.5e6 s.
+_TWO_PI_HI = float(np.round(2.0 * np.pi * 2.0**13) / 2.0**13)
+_TWO_PI_LO = float(np.float32(2.0 * np.pi - _TWO_PI_HI))
+
+
+def _pair(x: float):
+    """float64 constant -> (hi, lo) float32 pair with hi + lo = x to ~1e-15."""
+    hi = np.float32(x)
+    return float(hi), float(np.float32(x - float(hi)))
+
+
+def _mul_pair(x, hi, lo):
+    # x * (hi + lo). Multiplying by one rounded constant is a *systematic*
+    # relative error (up to 3e-8) in every use; XLA also rewrites x / c into
+    # x * float32(1/c), so even a plain "/ 6.0" or "/ R" is such a product.
+    return x * hi + x * lo
+
+
+_SIXTH = _pair(1.0 / 6.0)
+
+
+@flax.struct.dataclass
+class ReferenceOrbit:
+    """Circular reference orbit r_P(t) = R (cos(n t) e1 + sin(n t) e2), ECI.
+
+    radius: [] m. e1, e2: [3] orthonormal (to float32 rounding); e1 = r_P(0)/R,
+    e2 = direction of motion at t = 0. mean_motion: [] rad/s (float32 copy, for
+    information). n_hi + n_lo: [] the float64 mean motion split so that
+    t * n_hi is exact in float32 (n_hi has 8 significant bits). n2_hi + n2_lo:
+    [] mu / R^3 = n^2 as a float32 pair (float32 alone is off by 1.5e-8, a
+    systematic error in every relative acceleration). inv_r_hi + inv_r_lo: []
+    1/R as a pair, for the same reason.
+    """
+
+    radius: jax.Array
+    e1: jax.Array
+    e2: jax.Array
+    mean_motion: jax.Array
+    n_hi: jax.Array
+    n_lo: jax.Array
+    n2_hi: jax.Array
+    n2_lo: jax.Array
+    inv_r_hi: jax.Array
+    inv_r_lo: jax.Array
+
+
+@flax.struct.dataclass
+class RelState:
+    """Relative state of one point. rho, v: [3] m, m/s (ECI axes, relative to P).
+
+    rho_c, v_c: [3] compensation terms (the low halves of a hi + lo pair); the
+    state is rho + rho_c, v + v_c. They hold the float32 rounding of each step's
+    increment so it is added back next step instead of random-walking.
+    """
+
+    rho: jax.Array
+    v: jax.Array
+    rho_c: jax.Array
+    v_c: jax.Array
+
+
+def rel_state(rho, v) -> RelState:
+    """RelState with zero compensation. rho, v: [3]."""
+    rho = jnp.asarray(rho, jnp.float32)
+    v = jnp.asarray(v, jnp.float32)
+    return RelState(rho, v, jnp.zeros_like(rho), jnp.zeros_like(v))
+
+
+def _mean_motion64(radius: float) -> float:
+    r = float(np.float32(radius))  # the float32 value is the definition of R
+    return float(np.sqrt(MU_EARTH / r**3))
+
+
+def reference_orbit_from_point(r0_hat, v_dir, radius: float = R_REF_DEFAULT) -> ReferenceOrbit:
+    """Circular orbit through radius * r0_hat at t = 0, moving towards v_dir.
+
+    r0_hat, v_dir: [3] (jnp or numpy; traceable, so this can be vmapped over
+    directions). Only the part of v_dir normal to r0_hat is used. radius must be
+    a Python float: the mean-motion split is computed on the host in float64.
+    """
+    n64 = _mean_motion64(radius)
+    m, e = np.frexp(n64)
+    n_hi = float(np.ldexp(np.round(m * 2.0**8), e - 8))
+    e1 = jnp.asarray(r0_hat, jnp.float32)
+    e1 = e1 / jnp.linalg.norm(e1)
+    e2 = jnp.asarray(v_dir, jnp.float32)
+    for _ in range(2):  # a second Gram-Schmidt pass takes e1.e2 from ~1e-7 to ~3e-8
+        e2 = e2 - jnp.dot(e2, e1) * e1
+        e2 = e2 / jnp.linalg.norm(e2)
+    f32 = lambda x: jnp.asarray(np.float32(x))
+    r64 = float(np.float32(radius))
+    return ReferenceOrbit(f32(r64), e1, e2, f32(n64), f32(n_hi), f32(n64 - n_hi),
+                          *map(f32, _pair(n64 * n64)), *map(f32, _pair(1.0 / r64)))
+
+
+def random_reference_orbit(key, radius: float = R_REF_DEFAULT) -> ReferenceOrbit:
+    """Reference point uniform on the sphere, orbit plane uniform (random normal direction)."""
+    k1, k2 = jax.random.split(key)
+    return reference_orbit_from_point(
+        jax.random.normal(k1, (3,)), jax.random.normal(k2, (3,)), radius
+    )
+
+
+def phase(ref: ReferenceOrbit, t) -> jax.Array:
+    """Orbit angle n t reduced to about [-pi, pi], float32. t: [] s.
+
+    Naive float32 n*t at t = 2e4 s (angle 22 rad) has an ulp of 1.9e-6 rad, i.e.
+    up to 7 m of reference position, and float32(n) alone drifts 6e-8 rad per
+    radian. Here t * n_hi is exact whenever t has <= 16 significant bits (any
+    multiple of dt/2 for dt = 1, 10, 20, 50 s up to ~3e4 s), the 2*pi reduction
+    is exact (Cody-Waite), and only the final rounding of a value below pi
+    remains: <= 1.2e-7 rad, below the 0.5 m float32 resolution of r_P itself.
+    """
+    t = jnp.asarray(t, jnp.float32)
+    a = t * ref.n_hi
+    k = jnp.round(a * (1.0 / (2.0 * np.pi)))
+    return (a - k * _TWO_PI_HI) + (t * ref.n_lo - k * _TWO_PI_LO)
+
+
+def direction(ref: ReferenceOrbit, t) -> jax.Array:
+    """r_P(t) / R: [3], float32, renormalised.
+
+    float32 e1, e2 cannot be exactly orthonormal, so |c e1 + s e2| is off by
+    ~6e-8, on average too: the reference point would sit ~0.4 m off its radius
+    for the whole orbit. One Newton step for 1/|u| fixes that. Not u/|u|: XLA
+    rewrites it as u * rsqrt(u.u), and its float32 rsqrt is biased (+4e-8
+    measured on CPU), which is the same systematic error again.
+    """
+    th = phase(ref, t)
+    u = jnp.cos(th) * ref.e1 + jnp.sin(th) * ref.e2
+    return u - (0.5 * (jnp.dot(u, u) - 1.0)) * u
+
+
+def position(ref: ReferenceOrbit, t) -> jax.Array:
+    """r_P(t): [3] m, ECI, float32 (0.5 m resolution; use it for output, not for gravity)."""
+    return ref.radius * direction(ref, t)
+
+
+def velocity(ref: ReferenceOrbit, t) -> jax.Array:
+    """dr_P/dt (t): [3] m/s, ECI, float32."""
+    th = phase(ref, t)
+    return (ref.radius * ref.mean_motion) * (-jnp.sin(th) * ref.e1 + jnp.cos(th) * ref.e2)
+
+
+def _encke_bracket(e_hat, radius, inv_r, rho):
+    # Battin's Encke form. With r = R e + rho:
+    #   q = |r|^2/R^2 - 1 = (2 e.rho + rho.rho/R)/R          (small terms only)
+    #   u = (1+q)^(3/2) = |r|^3/R^3,  F = u - 1 = q(3 + 3q + q^2)/(1 + u)
+    #   R^3 [g(R e) - g(r)]/mu = r R^3/|r|^3 - R e = -(rho - (F/u) r)
+    # so no ~8 m/s^2 terms are ever subtracted. inv_r: (hi, lo) of 1/R.
+    # Returns rho - (F/u) r.
+    q = _mul_pair(2.0 * jnp.dot(e_hat, rho) + _mul_pair(jnp.dot(rho, rho), *inv_r), *inv_r)
+    u = (1.0 + q) * jnp.sqrt(1.0 + q)
+    f = q * (3.0 + q * (3.0 + q)) / (1.0 + u)
+    return rho - (f / (1.0 + f)) * (radius * e_hat + rho)
+
+
+def differential_gravity(r_ref, rho, mu: float = MU_EARTH) -> jax.Array:
+    """g(r_ref + rho) - g(r_ref) = mu [r_ref/|r_ref|^3 - r/|r|^3], r = r_ref + rho.
+
+    r_ref, rho: [3] m -> [3] m/s^2, float32. Both terms are ~8 m/s^2 while their
+    difference is ~n^2 |rho| (~1e-6 m/s^2 at 1 m), so the direct float32 form
+    cancels catastrophically; this one (Battin's f(q), see _encke_bracket) keeps
+    ~1e-7 relative accuracy for any |rho|.
+    """
+    radius = jnp.linalg.norm(r_ref)
+    inv_r = 1.0 / radius
+    return -(mu * inv_r**3) * _encke_bracket(r_ref * inv_r, radius, (inv_r, 0.0), rho)
+
+
+def relative_acceleration(ref: ReferenceOrbit, t, rho, a_ext) -> jax.Array:
+    """d2rho/dt2 = differential gravity at time t + a_ext. rho, a_ext: [3] -> [3].
+
+    Same as differential_gravity(position(ref, t), rho) + a_ext, but uses the
+    exact R and the float32-pair n^2 of the reference instead of rounded |r_P|
+    and mu/|r_P|^3, whose errors would be systematic over an orbit.
+    """
+    b = _encke_bracket(direction(ref, t), ref.radius, (ref.inv_r_hi, ref.inv_r_lo), rho)
+    return a_ext - _mul_pair(b, ref.n2_hi, ref.n2_lo)
+
+
+def _two_sum(a, b):
+    # Knuth's TwoSum: s + err == a + b exactly. Additions only, so neither FMA
+    # contraction nor operand order (|a| < |b| at rho = 0) can break it.
+    s = a + b
+    bp = s - a
+    ap = s - bp
+    return s, (a - ap) + (b - bp)
+
+
+def step(ref: ReferenceOrbit, t, state: RelState, a_ext, dt, compensated: bool = True) -> RelState:
+    """One RK4 step of the relative motion from time t to t + dt.
+
+    t, dt: [] s. a_ext: [3] m/s^2 on ECI axes, held constant over the step (e.g.
+    thrust / mass). The differential gravity is re-evaluated at each stage's
+    own time and position (MJX's RK4 would hold it fixed: 227 km error per orbit,
+    DESIGN.md). compensated: static; False gives plain float32 accumulation, kept
+    for measuring what the compensation buys.
+    """
+    h = jnp.asarray(dt, jnp.float32)
+    t = jnp.asarray(t, jnp.float32)
+    rho, rc, v, vc = state.rho, state.rho_c, state.v, state.v_c
+    v0 = v + vc  # rounded: fine for stage positions, not for the increment
+    acc = lambda tt, x: relative_acceleration(ref, tt, x, a_ext)
+    # Second-order (Nystrom) form of classical RK4: the same stages as RK4 on
+    # (rho, v), with the position increment written via the velocity stages.
+    k1 = acc(t, rho + rc)
+    k2 = acc(t + 0.5 * h, rho + (rc + 0.5 * h * v0))
+    k3 = acc(t + 0.5 * h, rho + (rc + (0.5 * h * v0 + 0.25 * h * h * k1)))
+    k4 = acc(t + h, rho + (rc + (h * v0 + 0.5 * h * h * k2)))
+    # Two measured float32 traps: folding vc into v before h*v drops it from
+    # the position increment, and a rounded 1/6 scales every increment the
+    # same way (systematic; ~0.3 m after one orbit at 900 km offset).
+    d_rho = h * v + (h * vc + _mul_pair((k1 + k2 + k3) * (h * h), *_SIXTH))
+    d_v = _mul_pair((k1 + k4 + 2.0 * (k2 + k3)) * h, *_SIXTH)
+    if compensated:
+        rho_n, rho_c = _two_sum(rho, d_rho + rc)
+        v_n, v_c = _two_sum(v, d_v + vc)
+    else:
+        rho_n, rho_c = rho + (d_rho + rc), jnp.zeros_like(rc)
+        v_n, v_c = v + (d_v + vc), jnp.zeros_like(vc)
+    return RelState(rho_n, v_n, rho_c, v_c)
+
+
+def propagate(ref: ReferenceOrbit, t0, state: RelState, a_ext, dt, n: int,
+              compensated: bool = True) -> RelState:
+    """n steps of `step` from t0 with constant a_ext, in one lax.scan. n: static int.
+
+    Step i starts at t0 + i*dt, computed afresh (exact for "round" t0, dt)
+    rather than accumulated.
+    """
+    t0 = jnp.asarray(t0, jnp.float32)
+    dt = jnp.asarray(dt, jnp.float32)
+
+    def body(s, i):
+        return step(ref, t0 + i.astype(jnp.float32) * dt, s, a_ext, dt, compensated), None
+
+    state, _ = jax.lax.scan(body, state, jnp.arange(n, dtype=jnp.int32))
+    return state
+
+
+# ----------------------------------------------------------------------------
+# Host helpers (numpy float64). The float64 reference orbit is *defined* from
+# the float32 fields: R = float64(radius), n = sqrt(mu / R^3), and (e1, e2)
+# Gram-Schmidt-orthonormalised in float64, so it is an exact Kepler orbit.
+# ----------------------------------------------------------------------------
+
+
+def _frame64(ref: ReferenceOrbit):
+    radius = np.asarray(ref.radius, np.float64)
+    m = np.stack([np.asarray(ref.e1, np.float64), np.asarray(ref.e2, np.float64)], -1)
+    # Symmetric (Lowdin) orthonormalisation, the orthonormal pair nearest to the
+    # float32 one. Against it the device's direction() has zero mean phase error;
+    # Gram-Schmidt would leave a constant phase offset of e1.e2 / 2.
+    w, v = np.linalg.eigh(np.swapaxes(m, -1, -2) @ m)
+    m = m @ (v * w[..., None, :] ** -0.5) @ np.swapaxes(v, -1, -2)
+    return radius, m[..., 0], m[..., 1], np.sqrt(MU_EARTH / radius**3)
+
+
+def reference_eci(ref: ReferenceOrbit, t):
+    """(r_P, v_P) at time t (float64 s), float64 [..., 3]."""
+    radius, e1, e2, n = _frame64(ref)
+    th = (n * np.asarray(t, np.float64))[..., None]
+    r = radius[..., None] * (np.cos(th) * e1 + np.sin(th) * e2)
+    v = (radius * n)[..., None] * (-np.sin(th) * e1 + np.cos(th) * e2)
+    return r, v
+
+
+def to_eci(ref: ReferenceOrbit, t, state: RelState):
+    """Inertial (r, v), float64 [..., 3], including the compensation terms."""
+    r_p, v_p = reference_eci(ref, t)
+    f64 = lambda x: np.asarray(x, np.float64)
+    return (r_p + f64(state.rho) + f64(state.rho_c), v_p + f64(state.v) + f64(state.v_c))
+
+
+def from_eci(ref: ReferenceOrbit, t, r, v) -> RelState:
+    """RelState for inertial float64 (r, v) [..., 3]: hi = float32 rounding, lo = the rest."""
+    r_p, v_p = reference_eci(ref, t)
+
+    def split(x):
+        hi = x.astype(np.float32)
+        return jnp.asarray(hi), jnp.asarray((x - hi).astype(np.float32))
+
+    (rho, rho_c), (vel, v_c) = split(np.asarray(r, np.float64) - r_p), split(np.asarray(v, np.float64) - v_p)
+    return RelState(rho, vel, rho_c, v_c)
+
+
+def two_body_reference(r0, v0, t_eval, a_ext_fn=None, rtol: float = 1e-12, atol: float = 1e-6):
+    """Float64 ECI two-body propagation (scipy DOP853), for tests.
+
+    r0, v0: [3] at t_eval[0]; t_eval: [T] increasing. a_ext_fn(t) -> [3] m/s^2
+    (optional). Each interval between consecutive t_eval points is its own
+    solve_ivp call and a_ext_fn is sampled only strictly inside it, so a_ext may
+    jump at t_eval points (burn on/off) without costing accuracy.
+    Returns r, v: [T, 3] float64.
+    """
+    from scipy.integrate import solve_ivp
+
+    t_eval = np.asarray(t_eval, np.float64)
+    y = np.concatenate([np.asarray(r0, np.float64), np.asarray(v0, np.float64)])
+    out = [y]
+    for ta, tb in zip(t_eval[:-1], t_eval[1:]):
+        eps = 1e-9 * (tb - ta)
+
+        def rhs(t, s, ta=ta, tb=tb, eps=eps):
+            r = s[:3]
+            a = -MU_EARTH * r / np.dot(r, r) ** 1.5
+            if a_ext_fn is not None:
+                a = a + np.asarray(a_ext_fn(min(max(t, ta + eps), tb - eps)), np.float64)
+            return np.concatenate([s[3:], a])
+
+        sol = solve_ivp(rhs, (ta, tb), y, method="DOP853", rtol=rtol, atol=atol)
+        y = sol.y[:, -1]
+        out.append(y)
+    out = np.stack(out)
+    return out[:, :3], out[:, 3:]

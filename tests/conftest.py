@@ -1,0 +1,41 @@
+"""Shared fixtures. Compiled functions are cached per config so that every test
+reuses one executable per shape (JAX compiles each new shape once)."""
+
+from __future__ import annotations
+
+import functools
+import os
+from pathlib import Path
+
+import jax
+import pytest
+
+from spacemod_mjx import operators as O
+from spacemod_mjx.config import GenomeConfig
+
+ROOT = Path(__file__).resolve().parents[1]
+GENOMES = ROOT / "assets" / "genomes"
+POP = 16  # population size used by every batched test
+
+
+@functools.lru_cache(maxsize=None)
+def random_population_fn(cfg: GenomeConfig = GenomeConfig()):
+    """jit(vmap(random_genome)) over POP keys and sizes."""
+    return jax.jit(jax.vmap(lambda k, n: O.random_genome(k, n, cfg)))
+
+
+def random_population(seed: int, cfg: GenomeConfig = GenomeConfig(), lo: int = 2, hi: int | None = None):
+    hi = cfg.max_modules if hi is None else hi
+    k1, k2 = jax.random.split(jax.random.PRNGKey(seed))
+    ns = jax.random.randint(k2, (POP,), lo, hi + 1)
+    pop, ok = random_population_fn(cfg)(jax.random.split(k1, POP), ns)
+    return pop, ok, ns
+
+
+def member(pop, i):
+    return jax.tree_util.tree_map(lambda x: x[i], pop)
+
+
+@pytest.fixture(scope="session")
+def fig1_path():
+    return GENOMES / "paper_fig1.json"
