@@ -79,3 +79,96 @@ class OperatorConfig:
                 raise ValueError(f"{name} must be in [0, 1], got {value!r}")
         if not isinstance(self.max_attempts, int) or self.max_attempts < 1:
             raise ValueError(f"max_attempts must be a positive integer, got {self.max_attempts!r}")
+
+
+@dataclasses.dataclass(frozen=True)
+class PhysicsConfig:
+    """Orbital and rigid-body simulation (paper Table 1 and our stated choices)."""
+
+    dynamics: str = "rigid"
+    """"rigid": thrusters at their real positions, off-centre thrust makes torque,
+    attitude held by reaction wheels. "paper": translation only, per-axis bound
+    T_s * max(q+, q-), as in the paper."""
+
+    orbit_radius: float = 6_971_393.0
+    """R in Table 1, m: radius of the evader's circular orbit (about 600 km altitude)."""
+
+    control_interval: float = 100.0
+    """p in Table 1, s: one action per interval."""
+
+    burn_time: float = 10.0
+    """s of thrust at the start of each interval, then coast. Not in the paper,
+    which calls its thrust impulsive. 10 s is short against the 5,800 s orbit,
+    so a burn is near-impulsive, yet long enough for the wheels to hold
+    attitude through it; at 50 N it spends 500 N s, so one energy module's
+    1,198 N s lasts a little over two full burns of one thruster."""
+
+    burn_substeps: int = 20
+    """Physics substeps during the burn (dt = burn_time / burn_substeps). Each
+    one calls MJX for the thruster forces and torques, and is also how quickly
+    the thrust interlock reacts."""
+
+    coast_substeps: int = 45
+    """Physics substeps during the coast (dt = (p - burn_time) / coast_substeps).
+    Only the wheels act, so no MJX call is needed; 2 s keeps the translation
+    error far below a metre per orbit (see tests/test_physics.py)."""
+
+    rotation_dt: float = 0.125
+    """s, the longest step of the rotation integrator; each physics substep is
+    split into as many as it needs. The splitting is accurate while the body
+    turns less than ~0.3 rad per step, i.e. up to ~2.4 rad/s here; faster
+    tumbling stays bounded (|L| is conserved exactly) but loses accuracy."""
+
+    thrust_inhibit_angle: float = 0.35
+    """rad. Thrust is cut while the attitude error exceeds this, as flight
+    software does, so that a body its wheels cannot hold does not fire into a
+    tumble for a whole burn. Not in the paper. Set it above pi to disable."""
+
+    specific_impulse: float = 260.0
+    """I_sp in Table 1, s."""
+
+    fuel_per_energy_module: float = 0.47
+    """m_f in Table 1, kg of propellant per energy module."""
+
+    evader_mass: float = 150.0
+    """m_e in Table 1, kg."""
+
+    evader_thrust: float = 100.0
+    """T_maxe in Table 1, N: the maneuvering evader's thrust (MEEnv)."""
+
+    evader_radius: float = 0.5
+    """m, radius of the evader's sphere; visual only (it is a point mass)."""
+
+    wheel_torque: float = 0.2
+    """N m per body axis, the reaction wheels' saturation torque. Not in the
+    paper. 0.2 N m is the class of wheel flown on 100 kg small satellites."""
+
+    attitude_bandwidth: float = 0.5
+    """rad/s, natural frequency of the PD attitude law (critically damped);
+    the gains scale with each body's inertia."""
+
+    attitude_control: bool = True
+    """Off leaves the body torque-free apart from its thrusters."""
+
+    gravity: bool = True
+    """Off removes the Earth's differential gravity (for checking thrust alone)."""
+
+    def __post_init__(self):
+        if self.dynamics not in ("rigid", "paper"):
+            raise ValueError(f"dynamics must be 'rigid' or 'paper', got {self.dynamics!r}")
+        for name in ("orbit_radius", "control_interval", "specific_impulse", "evader_mass",
+                     "evader_radius", "attitude_bandwidth"):
+            if not getattr(self, name) > 0:
+                raise ValueError(f"{name} must be positive, got {getattr(self, name)!r}")
+        for name in ("fuel_per_energy_module", "evader_thrust", "wheel_torque"):
+            if not getattr(self, name) >= 0:
+                raise ValueError(f"{name} must be non-negative, got {getattr(self, name)!r}")
+        if not 0 < self.burn_time < self.control_interval:
+            raise ValueError(f"burn_time must be in (0, control_interval), got {self.burn_time!r}")
+        if not self.thrust_inhibit_angle > 0:
+            raise ValueError(f"thrust_inhibit_angle must be positive, got {self.thrust_inhibit_angle!r}")
+        if not self.rotation_dt > 0:
+            raise ValueError(f"rotation_dt must be positive, got {self.rotation_dt!r}")
+        for name in ("burn_substeps", "coast_substeps"):
+            if not isinstance(getattr(self, name), int) or getattr(self, name) < 1:
+                raise ValueError(f"{name} must be a positive integer, got {getattr(self, name)!r}")

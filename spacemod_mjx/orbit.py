@@ -6,10 +6,20 @@ non-rotating frame translating with P). Then
 
     d2rho/dt2 = g(r_P + rho) - g(r_P) + a_ext,    g(r) = -mu r / |r|^3.
 
-At 7,000 km a float32 ulp is 0.5 m; offsets of tens to hundreds of km keep
-millimetre-to-centimetre resolution, and the compensated (hi + lo) accumulation
-below keeps the state itself to far better than that. See DESIGN.md,
-"Physics / Frames and float32".
+At 7,000 km a float32 ulp is 0.5 m; offsets of tens of km have ~4 mm. See
+DESIGN.md, "Physics / Frames and float32". Beyond that, float32 has traps that
+each cost 0.1-1 m per orbit at large offsets (all measured; see comments):
+constants rounded once are *systematic* errors (1/6, 1/R, mu/R^3, and XLA turns
+x / c into x * float32(1/c)); float32 basis vectors are not orthonormal;
+n*t loses precision with t; increments rounded to float32 random-walk. The
+state is therefore a (hi, lo) pair, advanced in double-float arithmetic built
+from error-free transformations that stay exact under FMA contraction.
+
+Measured (one orbit from 50 km, drifting to 100-1,700 km, vs float64 DOP853,
+8 seeds, coast and 200 s burn): dt = 10 s gives 0.7-1.5 cm median, 12 cm
+worst; plain float32 accumulation gives 1-4 m. float64 truncation alone is
+~2 mm / 3 cm / 1 m at dt = 10 / 20 / 50 s; the rest is float32 noise that
+grows with |rho| (mm at the tens of km the pursuit works at).
 
 JAX functions are pure, unbatched and vmappable; they run in float32 and never
 need jax_enable_x64. Functions named in the "host" section use numpy float64
@@ -25,6 +35,7 @@ import numpy as np
 MU_EARTH = 3.986004418e14  # m^3/s^2 (EGM2008 / WGS-84 GM)
 G0 = 9.80665  # m/s^2, standard gravity (for I_sp * g0)
 R_REF_DEFAULT = 6_971_393.0  # m; exactly representable in float32
+DT_DEFAULT = 10.0  # s; largest of 1/10/20/50 s with median error per orbit < 5 cm
 
 # 2*pi split for Cody-Waite reduction: _TWO_PI_HI has 16 significant bits, so
 # k * _TWO_PI_HI is exact in float32 for |k| < 2**8, i.e. t < ~1.5e6 s.
@@ -48,13 +59,57 @@ def _mul_pair(x, hi, lo):
 _SIXTH = _pair(1.0 / 6.0)
 
 
+def _dot(a, b):
+    # Not jnp.dot: on GPU a float32 dot_general may run at TF32 precision.
+    return jnp.sum(a * b, axis=-1)
+
+
+def _two_sum(a, b):
+    # Knuth's TwoSum: s + err == a + b exactly. Additions only, so neither FMA
+    # contraction nor operand order (|a| < |b| at rho = 0) can break it.
+    s = a + b
+    bp = s - a
+    ap = s - bp
+    return s, (a - ap) + (b - bp)
+
+
+def _split12(x):
+    # x = hi + lo exactly, each with <= 12 significant bits, so that products
+    # of halves are exact. Done by masking bits, not Veltkamp's (2^12+1)*x
+    # trick, which FMA contraction (XLA on GPU) would break.
+    i = jax.lax.bitcast_convert_type(x, jnp.int32) & jnp.int32(-4096)
+    hi = jax.lax.bitcast_convert_type(i, jnp.float32)
+    return hi, x - hi
+
+
+def _two_prod(a, b):
+    # p + e == a * b exactly: all four half products are exact, so FMA
+    # contraction cannot change them.
+    p = a * b
+    ah, al = _split12(a)
+    bh, bl = _split12(b)
+    return p, ((ah * bh - p) + ah * bl + al * bh) + al * bl
+
+
+def _dot_minus(x, y, c: float):
+    """x.y - c for [3] float32 vectors, to ~1e-12 absolute when |x.y - c| << 1."""
+    xh, xl = _split12(x)
+    yh, yl = _split12(y)
+    hh = xh * yh  # exact
+    s, r1 = _two_sum(hh[0], hh[1])
+    s, r2 = _two_sum(s, hh[2])
+    return (s - c) + (r1 + r2 + jnp.sum(xh * yl + xl * yh + xl * yl))
+
+
 @flax.struct.dataclass
 class ReferenceOrbit:
     """Circular reference orbit r_P(t) = R (cos(n t) e1 + sin(n t) e2), ECI.
 
-    radius: [] m. e1, e2: [3] orthonormal (to float32 rounding); e1 = r_P(0)/R,
-    e2 = direction of motion at t = 0. mean_motion: [] rad/s (float32 copy, for
-    information). n_hi + n_lo: [] the float64 mean motion split so that
+    radius: [] m. e1, e2: [3] unit vectors (to float32 rounding); e1 = r_P(0)/R,
+    e2 = direction of motion at t = 0. e1_lo, e2_lo: [3] corrections (~1e-7)
+    such that e1 + e1_lo, e2 + e2_lo are orthonormal to ~1e-14 (first-order
+    Lowdin; float32 vectors themselves cannot be). mean_motion: [] rad/s
+    (float32 copy, for information). n_hi + n_lo: [] the float64 mean motion split so that
     t * n_hi is exact in float32 (n_hi has 8 significant bits). n2_hi + n2_lo:
     [] mu / R^3 = n^2 as a float32 pair (float32 alone is off by 1.5e-8, a
     systematic error in every relative acceleration). inv_r_hi + inv_r_lo: []
@@ -64,6 +119,8 @@ class ReferenceOrbit:
     radius: jax.Array
     e1: jax.Array
     e2: jax.Array
+    e1_lo: jax.Array
+    e2_lo: jax.Array
     mean_motion: jax.Array
     n_hi: jax.Array
     n_lo: jax.Array
@@ -77,9 +134,8 @@ class ReferenceOrbit:
 class RelState:
     """Relative state of one point. rho, v: [3] m, m/s (ECI axes, relative to P).
 
-    rho_c, v_c: [3] compensation terms (the low halves of a hi + lo pair); the
-    state is rho + rho_c, v + v_c. They hold the float32 rounding of each step's
-    increment so it is added back next step instead of random-walking.
+    rho_c, v_c: [3] low halves: the state is rho + rho_c, v + v_c, with
+    |rho_c| <= ulp(rho) / 2. Use rho alone where float32 is enough.
     """
 
     rho: jax.Array
@@ -111,14 +167,22 @@ def reference_orbit_from_point(r0_hat, v_dir, radius: float = R_REF_DEFAULT) -> 
     m, e = np.frexp(n64)
     n_hi = float(np.ldexp(np.round(m * 2.0**8), e - 8))
     e1 = jnp.asarray(r0_hat, jnp.float32)
-    e1 = e1 / jnp.linalg.norm(e1)
+    e1 = e1 / jnp.sqrt(_dot(e1, e1))
     e2 = jnp.asarray(v_dir, jnp.float32)
-    for _ in range(2):  # a second Gram-Schmidt pass takes e1.e2 from ~1e-7 to ~3e-8
-        e2 = e2 - jnp.dot(e2, e1) * e1
-        e2 = e2 / jnp.linalg.norm(e2)
+    e2 = e2 - _dot(e2, e1) * e1
+    e2 = e2 / jnp.sqrt(_dot(e2, e2))
+    # Gram matrix of (e1, e2) minus I, exactly enough (~1e-12) to correct it.
+    # Without this, |e1| != |e2| and e1.e2 != 0 (~1e-7 each) make a phase
+    # ripple at 2n of that size: a bias lasting ~1000 s that cost 0.5 m per
+    # orbit at 1,700 km offset.
+    a = _dot_minus(e1, e1, 1.0)
+    b = _dot_minus(e2, e2, 1.0)
+    d = _dot_minus(e1, e2, 0.0)
+    e1_lo = -0.5 * (a * e1 + d * e2)
+    e2_lo = -0.5 * (d * e1 + b * e2)
     f32 = lambda x: jnp.asarray(np.float32(x))
     r64 = float(np.float32(radius))
-    return ReferenceOrbit(f32(r64), e1, e2, f32(n64), f32(n_hi), f32(n64 - n_hi),
+    return ReferenceOrbit(f32(r64), e1, e2, e1_lo, e2_lo, f32(n64), f32(n_hi), f32(n64 - n_hi),
                           *map(f32, _pair(n64 * n64)), *map(f32, _pair(1.0 / r64)))
 
 
@@ -130,34 +194,42 @@ def random_reference_orbit(key, radius: float = R_REF_DEFAULT) -> ReferenceOrbit
     )
 
 
-def phase(ref: ReferenceOrbit, t) -> jax.Array:
-    """Orbit angle n t reduced to about [-pi, pi], float32. t: [] s.
-
-    Naive float32 n*t at t = 2e4 s (angle 22 rad) has an ulp of 1.9e-6 rad, i.e.
-    up to 7 m of reference position, and float32(n) alone drifts 6e-8 rad per
-    radian. Here t * n_hi is exact whenever t has <= 16 significant bits (any
-    multiple of dt/2 for dt = 1, 10, 20, 50 s up to ~3e4 s), the 2*pi reduction
-    is exact (Cody-Waite), and only the final rounding of a value below pi
-    remains: <= 1.2e-7 rad, below the 0.5 m float32 resolution of r_P itself.
-    """
+def _phase_pair(ref: ReferenceOrbit, t):
+    # (theta, theta_lo): n t mod 2 pi as a float32 pair. t * n_hi is exact when
+    # t has <= 16 significant bits (any multiple of dt/2 for dt = 1, 10, 20,
+    # 50 s up to ~3e4 s); the 2 pi reduction is exact (Cody-Waite); the rest
+    # is small, so theta + theta_lo is good to ~1e-11 rad.
     t = jnp.asarray(t, jnp.float32)
     a = t * ref.n_hi
     k = jnp.round(a * (1.0 / (2.0 * np.pi)))
-    return (a - k * _TWO_PI_HI) + (t * ref.n_lo - k * _TWO_PI_LO)
+    return _two_sum(a - k * _TWO_PI_HI, t * ref.n_lo - k * _TWO_PI_LO)
+
+
+def phase(ref: ReferenceOrbit, t) -> jax.Array:
+    """Orbit angle n t reduced to [-pi, pi], float32. t: [] s.
+
+    Naive float32 n*t at t = 2e4 s (22 rad) has an ulp of 1.9e-6 rad (7 m of
+    r_P), and float32(n) alone drifts 3e-8 rad per radian (measured: 6.7e-8
+    rad mean error over one orbit). This is within half an ulp of [-pi, pi].
+    """
+    return _phase_pair(ref, t)[0]
 
 
 def direction(ref: ReferenceOrbit, t) -> jax.Array:
-    """r_P(t) / R: [3], float32, renormalised.
+    """r_P(t) / R: [3], float32, unbiased and ~1.5e-8 rms per component.
 
-    float32 e1, e2 cannot be exactly orthonormal, so |c e1 + s e2| is off by
-    ~6e-8, on average too: the reference point would sit ~0.4 m off its radius
-    for the whole orbit. One Newton step for 1/|u| fixes that. Not u/|u|: XLA
-    rewrites it as u * rsqrt(u.u), and its float32 rsqrt is biased (+4e-8
-    measured on CPU), which is the same systematic error again.
+    Near float32's own rounding of the exact value (1.2e-8 rms): the phase
+    remainder and the rounding of c*e1 + s*e2 are carried as a low part and
+    added once. A plain float32 evaluation is ~3x noisier, which matters
+    because the gravity-gradient error it makes grows with |rho|.
     """
-    th = phase(ref, t)
-    u = jnp.cos(th) * ref.e1 + jnp.sin(th) * ref.e2
-    return u - (0.5 * (jnp.dot(u, u) - 1.0)) * u
+    th, th_lo = _phase_pair(ref, t)
+    c, s = jnp.cos(th), jnp.sin(th)
+    p1, q1 = _two_prod(c, ref.e1)
+    p2, q2 = _two_prod(s, ref.e2)
+    hi, q3 = _two_sum(p1, p2)
+    lo = (q1 + q2 + q3) + (c * ref.e1_lo + s * ref.e2_lo) + th_lo * (c * ref.e2 - s * ref.e1)
+    return hi + lo
 
 
 def position(ref: ReferenceOrbit, t) -> jax.Array:
@@ -178,7 +250,7 @@ def _encke_bracket(e_hat, radius, inv_r, rho):
     #   R^3 [g(R e) - g(r)]/mu = r R^3/|r|^3 - R e = -(rho - (F/u) r)
     # so no ~8 m/s^2 terms are ever subtracted. inv_r: (hi, lo) of 1/R.
     # Returns rho - (F/u) r.
-    q = _mul_pair(2.0 * jnp.dot(e_hat, rho) + _mul_pair(jnp.dot(rho, rho), *inv_r), *inv_r)
+    q = _mul_pair(2.0 * _dot(e_hat, rho) + _mul_pair(_dot(rho, rho), *inv_r), *inv_r)
     u = (1.0 + q) * jnp.sqrt(1.0 + q)
     f = q * (3.0 + q * (3.0 + q)) / (1.0 + u)
     return rho - (f / (1.0 + f)) * (radius * e_hat + rho)
@@ -192,7 +264,7 @@ def differential_gravity(r_ref, rho, mu: float = MU_EARTH) -> jax.Array:
     cancels catastrophically; this one (Battin's f(q), see _encke_bracket) keeps
     ~1e-7 relative accuracy for any |rho|.
     """
-    radius = jnp.linalg.norm(r_ref)
+    radius = jnp.sqrt(_dot(r_ref, r_ref))
     inv_r = 1.0 / radius
     return -(mu * inv_r**3) * _encke_bracket(r_ref * inv_r, radius, (inv_r, 0.0), rho)
 
@@ -208,13 +280,17 @@ def relative_acceleration(ref: ReferenceOrbit, t, rho, a_ext) -> jax.Array:
     return a_ext - _mul_pair(b, ref.n2_hi, ref.n2_lo)
 
 
-def _two_sum(a, b):
-    # Knuth's TwoSum: s + err == a + b exactly. Additions only, so neither FMA
-    # contraction nor operand order (|a| < |b| at rho = 0) can break it.
-    s = a + b
-    bp = s - a
-    ap = s - bp
-    return s, (a - ap) + (b - bp)
+def _dd_mul(a, a_lo, b, b_lo):
+    # (a + a_lo) * (b + b_lo) as an unnormalised pair, ~2^-44 relative.
+    p, e = _two_prod(a, b)
+    return p, e + (a * b_lo + a_lo * b)
+
+
+def _dd_sum3(a, b, c):
+    # a + b + c as a pair (s, err).
+    s, e1 = _two_sum(a, b)
+    s, e2 = _two_sum(s, c)
+    return s, e1 + e2
 
 
 def step(ref: ReferenceOrbit, t, state: RelState, a_ext, dt, compensated: bool = True) -> RelState:
@@ -222,33 +298,45 @@ def step(ref: ReferenceOrbit, t, state: RelState, a_ext, dt, compensated: bool =
 
     t, dt: [] s. a_ext: [3] m/s^2 on ECI axes, held constant over the step (e.g.
     thrust / mass). The differential gravity is re-evaluated at each stage's
-    own time and position (MJX's RK4 would hold it fixed: 227 km error per orbit,
-    DESIGN.md). compensated: static; False gives plain float32 accumulation, kept
-    for measuring what the compensation buys.
+    own time and position (MJX's RK4 holds it fixed: 227 km error per orbit,
+    DESIGN.md). compensated (static): True forms the increments and adds them
+    to the (hi, lo) state in double-float arithmetic; False is plain float32,
+    kept for measuring what that buys.
     """
     h = jnp.asarray(dt, jnp.float32)
     t = jnp.asarray(t, jnp.float32)
     rho, rc, v, vc = state.rho, state.rho_c, state.v, state.v_c
-    v0 = v + vc  # rounded: fine for stage positions, not for the increment
+    v0 = v + vc
     acc = lambda tt, x: relative_acceleration(ref, tt, x, a_ext)
-    # Second-order (Nystrom) form of classical RK4: the same stages as RK4 on
-    # (rho, v), with the position increment written via the velocity stages.
+    # Nystrom form of classical RK4: the same stages as RK4 on (rho, v).
+    # Stage inputs are plain float32: their rounding is random and small.
     k1 = acc(t, rho + rc)
     k2 = acc(t + 0.5 * h, rho + (rc + 0.5 * h * v0))
     k3 = acc(t + 0.5 * h, rho + (rc + (0.5 * h * v0 + 0.25 * h * h * k1)))
     k4 = acc(t + h, rho + (rc + (h * v0 + 0.5 * h * h * k2)))
-    # Two measured float32 traps: folding vc into v before h*v drops it from
-    # the position increment, and a rounded 1/6 scales every increment the
-    # same way (systematic; ~0.3 m after one orbit at 900 km offset).
-    d_rho = h * v + (h * vc + _mul_pair((k1 + k2 + k3) * (h * h), *_SIXTH))
-    d_v = _mul_pair((k1 + k4 + 2.0 * (k2 + k3)) * h, *_SIXTH)
-    if compensated:
-        rho_n, rho_c = _two_sum(rho, d_rho + rc)
-        v_n, v_c = _two_sum(v, d_v + vc)
-    else:
-        rho_n, rho_c = rho + (d_rho + rc), jnp.zeros_like(rc)
-        v_n, v_c = v + (d_v + vc), jnp.zeros_like(vc)
-    return RelState(rho_n, v_n, rho_c, v_c)
+    if not compensated:
+        d_rho = h * v0 + _mul_pair((k1 + k2 + k3) * (h * h), *_SIXTH)
+        d_v = _mul_pair((k1 + k4 + 2.0 * (k2 + k3)) * h, *_SIXTH)
+        zero = jnp.zeros_like(rho)
+        return RelState(rho + d_rho, v + d_v, zero, zero)
+    # Rounding each increment to float32 would cost ulp(d_v)/2 per step, a
+    # random walk of 0.1-0.4 m per orbit at 1,000+ km offsets (dt = 10 s).
+    # So: d_v = (h/6)(k1 + 2 k2 + 2 k3 + k4), d_rho = h v + (h^2/6)(k1 + k2 + k3)
+    # as (hi, lo) pairs, then added to the state with TwoSum.
+    h6 = _dd_mul(h, 0.0, *_SIXTH)
+    hh6 = _dd_mul(h, 0.0, *h6)
+    s_k, s_e = _dd_sum3(k1, k4, 2.0 * k2)
+    s_k, e = _two_sum(s_k, 2.0 * k3)
+    dv, dv_e = _dd_mul(s_k, s_e + e, *h6)
+    t_k, t_e = _dd_sum3(k1, k2, k3)
+    dr2, dr2_e = _dd_mul(t_k, t_e, *hh6)
+    dr1, dr1_e = _dd_mul(h, 0.0, v, vc)
+    v_n, e = _two_sum(v, dv)
+    v_n, v_c = _two_sum(v_n, vc + (dv_e + e))
+    r_n, e1 = _two_sum(rho, dr1)
+    r_n, e2 = _two_sum(r_n, dr2)
+    r_n, r_c = _two_sum(r_n, rc + ((dr1_e + dr2_e) + (e1 + e2)))
+    return RelState(r_n, v_n, r_c, v_c)
 
 
 def propagate(ref: ReferenceOrbit, t0, state: RelState, a_ext, dt, n: int,
@@ -270,17 +358,17 @@ def propagate(ref: ReferenceOrbit, t0, state: RelState, a_ext, dt, n: int,
 
 # ----------------------------------------------------------------------------
 # Host helpers (numpy float64). The float64 reference orbit is *defined* from
-# the float32 fields: R = float64(radius), n = sqrt(mu / R^3), and (e1, e2)
-# Gram-Schmidt-orthonormalised in float64, so it is an exact Kepler orbit.
+# the float32 fields: R = float64(radius), n = sqrt(mu / R^3), and the basis
+# e + e_lo, orthonormalised, so it is an exact circular Kepler orbit.
 # ----------------------------------------------------------------------------
 
 
 def _frame64(ref: ReferenceOrbit):
     radius = np.asarray(ref.radius, np.float64)
-    m = np.stack([np.asarray(ref.e1, np.float64), np.asarray(ref.e2, np.float64)], -1)
-    # Symmetric (Lowdin) orthonormalisation, the orthonormal pair nearest to the
-    # float32 one. Against it the device's direction() has zero mean phase error;
-    # Gram-Schmidt would leave a constant phase offset of e1.e2 / 2.
+    f64 = lambda x: np.asarray(x, np.float64)
+    m = np.stack([f64(ref.e1) + f64(ref.e1_lo), f64(ref.e2) + f64(ref.e2_lo)], -1)
+    # Symmetric (Lowdin) orthonormalisation: changes m by ~1e-14 only, but makes
+    # the float64 orbit an exact circle.
     w, v = np.linalg.eigh(np.swapaxes(m, -1, -2) @ m)
     m = m @ (v * w[..., None, :] ** -0.5) @ np.swapaxes(v, -1, -2)
     return radius, m[..., 0], m[..., 1], np.sqrt(MU_EARTH / radius**3)

@@ -46,7 +46,7 @@ def test_invariant_under_rotation_and_child_order(seed):
         g = G.to_numpy(member(pop, i))
         h = C.canonical_hash(g)
         moved = reorder(C.rotate(g, int(rng.integers(24))), rng)
-        assert G.is_valid(moved)  # rotating and renumbering keeps every rule
+        assert not G.host_violations(moved).any()  # rotating and renumbering keeps every rule
         assert C.canonical_hash(moved) == h
 
 

@@ -1,0 +1,132 @@
+"""Rigid-body rotation: quaternions, a torque-limited attitude law, and a
+rotation integrator that stays stable when a body tumbles.
+
+Why not MJX's own integrator for rotation: MuJoCo's Euler step treats the
+gyroscopic term w x Iw explicitly. A body that an off-centre thruster spins up
+to 15 rad/s (50 N at 0.3 m on ~10 kg m^2, for 10 s) then diverges within a few
+dozen steps even at dt = 0.1 s, and MJX has no fully implicit integrator. The
+splitting below (Dullweber, Leimkuhler & McLachlan, J. Chem. Phys. 107, 1997)
+composes exact rotations about the principal axes: it conserves the world
+angular momentum of a torque-free body to round-off and its energy error stays
+bounded at any step size.
+
+Quaternions are MuJoCo's: (w, x, y, z), rotating body coordinates into world
+coordinates. Angular velocity and torque are in body coordinates, as in
+MuJoCo's free joint.
+"""
+
+from __future__ import annotations
+
+import jax
+import jax.numpy as jnp
+
+
+def quat_mul(a, b):
+    """Hamilton product a * b: [4] x [4] -> [4]."""
+    aw, av = a[0], a[1:]
+    bw, bv = b[0], b[1:]
+    return jnp.concatenate([jnp.array([aw * bw - jnp.dot(av, bv)]),
+                            aw * bv + bw * av + jnp.cross(av, bv)])
+
+
+def quat_conj(q):
+    return q * jnp.array([1.0, -1.0, -1.0, -1.0], q.dtype)
+
+
+def quat_to_mat(q):
+    """Rotation matrix of a unit quaternion: [4] -> [3, 3]."""
+    w, x, y, z = q
+    return jnp.array([
+        [1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)],
+        [2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)],
+        [2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)],
+    ])
+
+
+def axis_angle(axis, angle):
+    """Quaternion of a rotation by ``angle`` about unit ``axis``: [3], [] -> [4]."""
+    half = 0.5 * angle
+    return jnp.concatenate([jnp.cos(half)[None], jnp.sin(half) * axis])
+
+
+def rotate(q, v):
+    """Body vector -> world vector: [4], [3] -> [3]."""
+    return quat_to_mat(q) @ v
+
+
+def attitude_error(q, q_target):
+    """Rotation vector taking the target frame to the body, in body axes: [3].
+
+    Small-angle exact to second order; the sign is chosen for the short way round.
+    """
+    e = quat_mul(quat_conj(q_target), q)
+    e = jnp.where(e[0] < 0, -e, e)
+    return 2.0 * e[1:]
+
+
+def pd_torque(q, w, q_target, inertia, bandwidth, torque_limit, dt):
+    """Reaction-wheel torque of a critically damped PD law, saturated per axis.
+
+    q: [4], w: [3] body rates, inertia: [3, 3] body-frame inertia, bandwidth:
+    [] natural frequency (rad/s), torque_limit: [] N m per axis, dt: [] the
+    step the torque will be held for. Gains scale with the inertia so every
+    body gets the same closed-loop response. The damping acts on the rate at
+    the end of the step (linearly implicit, like MuJoCo's implicit damping),
+    which keeps it stable for bandwidth * dt beyond 1.
+    Returns [3] body-frame torque.
+    """
+    w_end = w / (1.0 + 2.0 * bandwidth * dt)
+    demand = -inertia @ (bandwidth ** 2 * attitude_error(q, q_target) + 2.0 * bandwidth * w_end)
+    return jnp.clip(demand, -torque_limit, torque_limit)
+
+
+def principal_frame(inertia):
+    """Principal moments and axes of a body-frame inertia: [3, 3] -> ([3], [3, 3]).
+
+    Columns of the returned matrix are the principal axes in body coordinates.
+    """
+    moments, axes = jnp.linalg.eigh(inertia)
+    # A right-handed frame, so that axis rotations compose into proper rotations.
+    axes = axes.at[:, 2].set(jnp.cross(axes[:, 0], axes[:, 1]))
+    return moments, axes
+
+
+def rotation_step(q, w, torque, moments, axes, dt, substeps: int = 1):
+    """Advance attitude by dt under a body-fixed torque held constant.
+
+    q: [4], w: [3] body rates, torque: [3] body frame, moments: [3] and axes:
+    [3, 3] from ``principal_frame``. ``substeps`` (static) times: kick, free
+    rotation split into exact principal-axis rotations (1/2, 2/2, 3, 2/2,
+    1/2), kick. Returns (q, w).
+    """
+    l_p = axes.T @ w * moments          # angular momentum, principal coordinates
+    h = dt / substeps
+    kick = 0.5 * h * (axes.T @ torque)
+    def one(carry, _):
+        return _kick_drift_kick(*carry, kick, moments, axes, h), None
+
+    (q, l_p), _ = jax.lax.scan(one, (q, l_p), None, length=substeps)
+    q = q / jnp.linalg.norm(q)
+    return q, axes @ (l_p / moments)
+
+
+def _kick_drift_kick(q, l_p, kick, moments, axes, dt):
+    l_p = l_p + kick
+
+    def about(carry, axis_and_h):
+        q, l_p = carry
+        i, h = axis_and_h
+        e = jax.nn.one_hot(i, 3, dtype=q.dtype)
+        theta = l_p[i] / moments[i] * h
+        q = quat_mul(q, axis_angle(axes @ e, theta))
+        # The body turns by theta about e_i, so its momentum components turn by -theta.
+        c, s = jnp.cos(theta), jnp.sin(theta)
+        j, k = (i + 1) % 3, (i + 2) % 3
+        lj, lk = l_p[j], l_p[k]
+        l_p = l_p.at[j].set(c * lj + s * lk).at[k].set(-s * lj + c * lk)
+        return (q, l_p), None
+
+    order = jnp.array([0, 1, 2, 1, 0])
+    split = jnp.array([0.5, 0.5, 1.0, 0.5, 0.5]) * dt
+    (q, l_p), _ = jax.lax.scan(about, (q, l_p), (order, split))
+    return q, l_p + kick

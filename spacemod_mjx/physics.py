@@ -1,0 +1,227 @@
+"""One control interval of the pursuer and evader: burn, then coast.
+
+Who computes what, and why:
+- MJX holds the robot (the padded template of ``mjcf.py``) and computes, at
+  every substep, the generalised forces of its thruster and wheel actuators:
+  the net force and the torque r x F of every off-centre nozzle, from the real
+  site geometry. The robot's free joint is pinned at the origin with zero
+  linear velocity before each call, so MJX never sees a large coordinate (the
+  floating origin and Galilean boost of DESIGN.md, applied at every substep).
+- Translation is integrated outside MJX, relative to a circular reference
+  orbit, with the float32-safe RK4/Encke scheme of ``orbit.py``.
+- Rotation is integrated with the splitting of ``attitude.py``, which stays
+  stable when a lopsided body tumbles; MuJoCo's explicit gyroscopic term does
+  not (see that module).
+- The evader is a point mass (exact for a sphere with no torque), integrated
+  the same way as the pursuer's translation.
+
+Everything here is pure and unbatched: vmap over environments, and over a
+batched ``mjx.Model`` for a population of bodies.
+"""
+
+from __future__ import annotations
+
+import math
+
+import jax
+import jax.numpy as jnp
+from flax import struct
+from mujoco import mjx
+
+from spacemod_mjx import attitude, morphology, orbit
+from spacemod_mjx import genome as G
+from spacemod_mjx import mjcf
+from spacemod_mjx.config import MorphologyConfig, PhysicsConfig
+
+
+@struct.dataclass
+class Body:
+    """Per-morphology constants, derived from the genome on the device.
+
+    mass: [] kg. inertia: [3, 3] kg m^2 about the centre of mass, body axes.
+    moments: [3], axes: [3, 3] its principal moments and axes (columns).
+    push: [M, 3] unit direction each thruster slot pushes the body (body
+    axes), zero in slots without a thruster. axis_force: [6] N available along
+    +X -X +Y -Y +Z -Z (the paper's T_s q+ and T_s q-). impulse_budget: [] N s,
+    I_sp g0 m_f n_energy. thrust: [] N per thruster.
+    """
+
+    mass: jax.Array
+    inertia: jax.Array
+    moments: jax.Array
+    axes: jax.Array
+    push: jax.Array
+    axis_force: jax.Array
+    impulse_budget: jax.Array
+    thrust: jax.Array
+
+
+def body_from_genome(g: G.Genome, morph: MorphologyConfig = MorphologyConfig(),
+                     phys: PhysicsConfig = PhysicsConfig()) -> Body:
+    mp = morphology.mass_properties(g, morph)
+    th = morphology.thrusters(g, morph)
+    q_plus, q_minus = morphology.thrust_counts(g)
+    axis_force = jnp.stack([q_plus, q_minus], axis=-1).reshape(6) * morph.thrust
+    n_energy = morphology.type_counts(g)[G.ENERGY]
+    moments, axes = attitude.principal_frame(mp.inertia)
+    return Body(
+        mass=mp.mass.astype(jnp.float32), inertia=mp.inertia, moments=moments, axes=axes,
+        push=-th.exhaust, axis_force=axis_force.astype(jnp.float32),
+        impulse_budget=(phys.specific_impulse * orbit.G0 * phys.fuel_per_energy_module
+                        * n_energy).astype(jnp.float32),
+        thrust=jnp.float32(morph.thrust),
+    )
+
+
+@struct.dataclass
+class SimState:
+    """State of one pursuer-evader pair.
+
+    steps: int32 [] control intervals completed; time is steps * p.
+    ref: the reference orbit (the evader's initial circular orbit).
+    pursuer, evader: orbit.RelState relative to the reference point.
+    q: [4] robot attitude (body to inertial); w: [3] body rates, rad/s.
+    q_target: [4] attitude the wheels hold.
+    impulse: [] N s of propellant impulse spent.
+    data: mjx.Data of the robot template (only its actuator inputs and the
+    attitude matter; its translation is pinned at the origin).
+    """
+
+    steps: jax.Array
+    ref: orbit.ReferenceOrbit
+    pursuer: orbit.RelState
+    evader: orbit.RelState
+    q: jax.Array
+    w: jax.Array
+    q_target: jax.Array
+    impulse: jax.Array
+    data: mjx.Data
+
+
+@struct.dataclass
+class StepInfo:
+    """What one control interval did. impulse: [] N s spent by the pursuer;
+    mean_force: [3] inertial N, its net force averaged over the interval;
+    max_rate: [] rad/s, the largest body rate seen in the interval."""
+
+    impulse: jax.Array
+    mean_force: jax.Array
+    max_rate: jax.Array
+
+
+def fuel_used_kg(state: SimState, phys: PhysicsConfig = PhysicsConfig()):
+    return state.impulse / (phys.specific_impulse * orbit.G0)
+
+
+def throttles(body: Body, q, demand):
+    """Allocate an inertial force demand to the thrusters: [M] in [0, 1].
+
+    demand: [3] in [-1, 1] per inertial axis, a fraction of what the body can
+    push along that axis. It is turned into body axes with the current attitude;
+    every thruster whose push direction has a positive share of the demand
+    fires at that share, so along each signed body axis the force is the
+    demand times the force available there.
+    """
+    d_body = attitude.quat_to_mat(q).T @ jnp.clip(demand, -1.0, 1.0)
+    return jnp.clip(body.push @ d_body, 0.0, 1.0)
+
+
+def _pin(data: mjx.Data, q, w, ctrl) -> mjx.Data:
+    qpos = data.qpos.at[mjcf.ROBOT_QPOS].set(jnp.concatenate([jnp.zeros(3), q]))
+    qvel = data.qvel.at[mjcf.ROBOT_QVEL].set(jnp.concatenate([jnp.zeros(3), w]))
+    return data.replace(qpos=qpos, qvel=qvel, ctrl=ctrl)
+
+
+def _evader_accel(state: SimState, phys: PhysicsConfig, fleeing: bool):
+    if not fleeing:
+        return jnp.zeros(3)
+    away = (state.evader.rho - state.pursuer.rho) + (state.evader.rho_c - state.pursuer.rho_c)
+    return phys.evader_thrust / phys.evader_mass * away / jnp.maximum(jnp.linalg.norm(away), 1e-6)
+
+
+def _translate(ref, t, s: orbit.RelState, accel, h, gravity: bool) -> orbit.RelState:
+    if gravity:
+        return orbit.step(ref, t, s, accel, h)
+    # Constant acceleration alone: exact.
+    return s.replace(rho=s.rho + s.v * h + 0.5 * accel * h * h, v=s.v + accel * h)
+
+
+def _wheels(body: Body, phys: PhysicsConfig, state: SimState, h):
+    if not phys.attitude_control:
+        return jnp.zeros(3)
+    return attitude.pd_torque(state.q, state.w, state.q_target, body.inertia,
+                              phys.attitude_bandwidth, phys.wheel_torque, h)
+
+
+def _fuel_scale(body: Body, state: SimState, request):
+    """Fraction of a requested impulse [] the remaining propellant allows."""
+    remaining = jnp.maximum(body.impulse_budget - state.impulse, 0.0)
+    return jnp.where(request > 0, jnp.minimum(1.0, remaining / jnp.maximum(request, 1e-12)), 0.0)
+
+
+def _forces(model: mjx.Model, body: Body, phys: PhysicsConfig, state: SimState, h, demand, burning):
+    """Net force [3] (inertial, N), body torque [3] (N m), impulse spent [] (N s)
+    and the updated mjx.Data, for one substep of length h."""
+    if phys.dynamics == "paper":
+        bound = jnp.maximum(body.axis_force[0::2], body.axis_force[1::2])
+        force = jnp.where(burning, jnp.clip(demand, -1.0, 1.0) * bound, 0.0)
+        request = jnp.linalg.norm(force) * h
+        scale = _fuel_scale(body, state, request)
+        return force * scale, jnp.zeros(3), scale * request, state.data
+    wheels = _wheels(body, phys, state, h)
+    if not burning:
+        # Only the wheels act: their torque is the actuator input itself, so the
+        # coast needs no MJX call.
+        return jnp.zeros(3), wheels, 0.0, state.data
+    u = throttles(body, state.q, demand)
+    error = jnp.linalg.norm(attitude.attitude_error(state.q, state.q_target))
+    u = jnp.where(error > phys.thrust_inhibit_angle, 0.0, u)
+    request = jnp.sum(u) * body.thrust * h
+    scale = _fuel_scale(body, state, request)
+    data = mjx.forward(model, _pin(state.data, state.q, state.w, jnp.concatenate([u * scale, wheels])))
+    generalised = data.qfrc_actuator[mjcf.ROBOT_QVEL]
+    return generalised[:3], generalised[3:], scale * request, data
+
+
+def _substep(model: mjx.Model, body: Body, phys: PhysicsConfig, fleeing: bool,
+             state: SimState, t, h, demand, burning: bool):
+    """Advance both bodies by h seconds. demand: [3]; burning: static bool.
+
+    Returns (state, (impulse [], force * h [3] inertial, rate [])).
+    """
+    force, torque, spent, data = _forces(model, body, phys, state, h, demand, burning)
+    q, w = state.q, state.w
+    if phys.dynamics != "paper":
+        q, w = attitude.rotation_step(q, w, torque, body.moments, body.axes, h,
+                                      max(1, math.ceil(h / phys.rotation_dt - 1e-9)))
+    a_e = _evader_accel(state, phys, fleeing) if burning else jnp.zeros(3)
+    pursuer = _translate(state.ref, t, state.pursuer, force / body.mass, h, phys.gravity)
+    evader = _translate(state.ref, t, state.evader, a_e, h, phys.gravity)
+    state = state.replace(pursuer=pursuer, evader=evader, q=q, w=w, data=data,
+                          impulse=jnp.minimum(state.impulse + spent, body.impulse_budget))
+    return state, (jnp.asarray(spent, jnp.float32), force * h, jnp.linalg.norm(w))
+
+
+def control_step(model: mjx.Model, body: Body, phys: PhysicsConfig, fleeing: bool,
+                 state: SimState, demand) -> tuple[SimState, StepInfo]:
+    """One interval p: burn_time under ``demand`` ([3] in [-1, 1]), then coast.
+
+    ``fleeing`` (static) makes the evader thrust away from the pursuer during
+    its own burn, as in MEEnv.
+    """
+    t0 = state.steps.astype(jnp.float32) * phys.control_interval
+    h_burn = phys.burn_time / phys.burn_substeps
+    h_coast = (phys.control_interval - phys.burn_time) / phys.coast_substeps
+
+    def phase(state, n, h, start, burning):
+        def one(state, j):
+            t = start + j.astype(jnp.float32) * h
+            return _substep(model, body, phys, fleeing, state, t, h, demand, burning)
+        return jax.lax.scan(one, state, jnp.arange(n))
+
+    state, (imp_b, f_b, rate_b) = phase(state, phys.burn_substeps, h_burn, t0, True)
+    state, (imp_c, f_c, rate_c) = phase(state, phys.coast_substeps, h_coast, t0 + phys.burn_time, False)
+    info = StepInfo(impulse=jnp.sum(imp_b) + jnp.sum(imp_c),
+                    mean_force=(jnp.sum(f_b, 0) + jnp.sum(f_c, 0)) / phys.control_interval,
+                    max_rate=jnp.maximum(jnp.max(rate_b), jnp.max(rate_c)))
+    return state.replace(steps=state.steps + 1), info

@@ -1,0 +1,142 @@
+"""The control step against references: two-body orbits, impulse, torque,
+fuel, attitude hold and the absence of spurious spin."""
+
+import dataclasses
+import functools
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pytest
+from mujoco import mjx
+
+from spacemod_mjx import attitude, genome_json as J, mjcf, orbit, physics, rollout, scenario
+from spacemod_mjx.config import MorphologyConfig, PhysicsConfig
+
+from conftest import GENOMES
+
+PHYS = PhysicsConfig()
+ORBIT_STEPS = 58            # 5,800 s: one period at R is 5,794 s
+LEVER = {"format": J.FORMAT, "name": "lever", "modules": [
+    {"type": "control"}, {"type": "auxiliary", "parent": 0, "face": "-x"},
+    {"type": "energy", "parent": 0, "face": "+y"}, {"type": "propulsion", "parent": 2, "face": "+x"}]}
+
+
+@functools.lru_cache(maxsize=None)
+def bodies():
+    """fig1 (lopsided), cross (f_s = 1, thrust through the centre), lever (one off-centre thruster)."""
+    gs = [J.load(GENOMES / "paper_fig1.json"), J.load(GENOMES / "symmetric_cross.json"), J.from_json(LEVER)]
+    model, in_axes = mjcf.batch_models(gs, MorphologyConfig(), PHYS)
+    stacked = jax.tree_util.tree_map(lambda *x: jnp.stack([jnp.asarray(v) for v in x]), *gs)
+    body = jax.vmap(physics.body_from_genome)(stacked)
+    data = mjx.make_data(mjcf.model_slice(model, in_axes, 0))
+    return model, in_axes, body, data
+
+
+@functools.lru_cache(maxsize=None)
+def runner(phys: PhysicsConfig, n: int):
+    """jit(vmap(rollout)) of an open-loop demand sequence [n, 3] per body."""
+    model, in_axes, body, data = bodies()
+
+    def run(key, m, b, demands):
+        state = scenario.initial_state(key, data, phys)
+        policy = lambda k, s: demands[jnp.minimum(s.steps, n - 1)]
+        return state, rollout.rollout(key, m, b, phys, False, state, policy, n)[1]
+
+    return jax.jit(jax.vmap(run, in_axes=(0, in_axes, 0, 0)))
+
+
+def run(phys, demands, seed=0):
+    model, in_axes, body, _ = bodies()
+    demands = jnp.broadcast_to(jnp.asarray(demands, jnp.float32), (3,) + np.shape(demands)[-2:])
+    keys = jax.random.split(jax.random.PRNGKey(seed), 3)
+    return runner(phys, demands.shape[1])(keys, model, body, demands)
+
+
+def test_one_orbit_matches_float64_two_body():
+    start, rec = run(PHYS, np.zeros((ORBIT_STEPS, 3)), seed=7)
+    worst = 0.0
+    for i in range(3):
+        ref = jax.tree_util.tree_map(lambda x: x[i], start.ref)
+        for who in ("pursuer", "evader"):
+            states = getattr(rec, who)
+            pick = lambda k: jax.tree_util.tree_map(lambda x: x[i, k], states)
+            r0, v0 = orbit.to_eci(ref, 0.0, pick(0))
+            t_end = ORBIT_STEPS * PHYS.control_interval
+            r1, _ = orbit.to_eci(ref, t_end, pick(ORBIT_STEPS))
+            want = orbit.two_body_reference(r0, v0, np.array([0.0, t_end]))[0][-1]
+            worst = max(worst, float(np.linalg.norm(r1 - want)))
+    assert worst < 1.0, f"{worst:.3f} m after one orbit"
+
+
+def test_no_spurious_spin_without_control():
+    phys = dataclasses.replace(PHYS, attitude_control=False)
+    _, rec = run(phys, np.zeros((ORBIT_STEPS, 3)))
+    assert float(jnp.max(jnp.abs(rec.w))) < 1e-6
+    # Full burns of the cross's centred thrusters make no torque either.
+    _, rec = run(phys, np.tile([1.0, 1.0, 0.0], (ORBIT_STEPS, 1)))
+    assert float(jnp.max(jnp.linalg.norm(rec.w[1], axis=-1))) < 1e-6
+
+
+def test_one_burn_gives_the_analytic_delta_v():
+    phys = dataclasses.replace(PHYS, gravity=False)
+    _, rec = run(phys, np.array([[1.0, 0.0, 0.0]]))
+    model, in_axes, body, _ = bodies()
+    dv = np.asarray(rec.pursuer.v[1, 1] - rec.pursuer.v[1, 0])
+    want = 50.0 * PHYS.burn_time / float(body.mass[1])
+    assert dv[0] == pytest.approx(want, rel=1e-4)
+    assert abs(dv[1]) < 1e-4 * want and abs(dv[2]) < 1e-4 * want
+
+
+def test_fuel_is_exact_and_capped():
+    _, rec = run(PHYS, np.tile([1.0, 1.0, 0.0], (8, 1)))
+    _, _, body, _ = bodies()
+    budget = float(body.impulse_budget[1])
+    assert budget == pytest.approx(4 * 260 * orbit.G0 * 0.47, rel=1e-6)
+    per_step = 2 * 50.0 * PHYS.burn_time            # two thrusters at full throttle
+    impulse = np.asarray(rec.impulse[1])
+    want = np.minimum(per_step * np.arange(9), budget)
+    assert np.allclose(impulse, want, rtol=1e-5)
+    assert (np.asarray(rec.impulse) <= np.asarray(body.impulse_budget)[:, None] * (1 + 1e-6)).all()
+    # In kg, as simulate reports it: impulse / (I_sp g0).
+    assert impulse[-1] / (260 * orbit.G0) == pytest.approx(4 * 0.47, rel=1e-5)
+
+
+def test_off_centre_thrust_gives_the_analytic_torque():
+    # Lever: a thruster at (1.5h, h, 0) exhausting +x, centre of mass at
+    # (0, h/2, 0). The torque is fixed in body axes, so whatever the throttle
+    # did during the burn, the angular momentum it leaves is (r x push) times
+    # the impulse spent. Wheels and interlock off, so nothing else acts.
+    from spacemod_mjx import morphology as M
+    # A 1 s burn keeps the spin (~2 rad/s) inside the integrator's accurate range.
+    phys = dataclasses.replace(PHYS, attitude_control=False, gravity=False, thrust_inhibit_angle=10.0,
+                               burn_time=1.0, burn_substeps=10)
+    _, rec = run(phys, np.array([[-1.0, 0.0, 0.0]]))
+    g = J.from_json(LEVER)
+    mp, th = M.mass_properties(g), M.thrusters(g)
+    r = np.asarray(th.pos[3]) - np.asarray(mp.com)
+    per_newton_second = np.cross(r, -np.asarray(th.exhaust[3]))
+    assert np.allclose(per_newton_second, [0, 0, 0.5 * MorphologyConfig().module_edge], atol=1e-6)
+    impulse = float(rec.impulse[2, 1])
+    assert impulse > 40.0
+    momentum = np.asarray(mp.inertia) @ np.asarray(rec.w[2, 1])
+    assert np.allclose(momentum, per_newton_second * impulse, rtol=1e-4, atol=1e-3)
+
+
+def test_attitude_hold_symmetric_vs_lopsided():
+    # Full burns for 5 intervals, wheels on.
+    _, rec = run(PHYS, np.tile([1.0, 1.0, 0.0], (5, 1)))
+    err = lambda i: max(float(np.linalg.norm(np.asarray(attitude.attitude_error(q, scenario.IDENTITY))))
+                        for q in rec.q[i])
+    assert err(1) < 1e-4                                 # cross: centred thrust, held
+    # The lever's thruster makes ~15 N m against 0.2 N m of wheel torque.
+    _, rec2 = run(PHYS, np.tile([-1.0, 0.0, 0.0], (5, 1)))
+    assert max(float(np.linalg.norm(np.asarray(attitude.attitude_error(q, scenario.IDENTITY))))
+               for q in rec2.q[2]) > 0.5
+
+
+def test_random_actions_stay_finite():
+    demands = np.asarray(jax.random.uniform(jax.random.PRNGKey(1), (ORBIT_STEPS, 3), minval=-1, maxval=1))
+    _, rec = run(PHYS, demands)
+    for leaf in jax.tree_util.tree_leaves(rec):
+        assert np.isfinite(np.asarray(leaf)).all()
