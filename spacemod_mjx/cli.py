@@ -12,14 +12,15 @@ import contextlib
 import dataclasses
 import io
 import json
+import os
 import re
 import sys
 from pathlib import Path
-from typing import Annotated
+from typing import Annotated, Literal
 
 import tyro
 
-from spacemod_mjx.config import GenomeConfig, MorphologyConfig
+from spacemod_mjx.config import GenomeConfig, MorphologyConfig, PhysicsConfig
 
 USER_ERROR = 2
 
@@ -41,19 +42,98 @@ class Validate:
 
     def run(self) -> int:
         from spacemod_mjx import summary
-        from spacemod_mjx.genome_json import GenomeError, load
 
-        try:
-            g = load(self.file, self.genome)
-        except GenomeError as e:
-            raise UserError(str(e)) from None
+        g = _load_genome(self.file, self.genome)
         info = summary.summarise(g, self.morphology)
         print(json.dumps(info) if self.json else summary.format_text(info, str(self.file)))
         return 0
 
 
+def _load_genome(path: Path, cfg: GenomeConfig):
+    from spacemod_mjx.genome_json import GenomeError, load
+
+    try:
+        return load(path, cfg)
+    except GenomeError as e:
+        raise UserError(str(e)) from None
+
+
+def _check_output(path: Path) -> None:
+    """Fail before any work if the output file cannot be written."""
+    parent = path.resolve().parent
+    if not parent.is_dir():
+        raise UserError(f"{path}: folder {parent} does not exist")
+    if path.is_dir():
+        raise UserError(f"{path}: is a directory")
+    if not os.access(parent, os.W_OK):
+        raise UserError(f"{path}: folder {parent} is not writable")
+
+
+@dataclasses.dataclass(frozen=True)
+class Export:
+    """Write a genome's body as a standalone MJCF file (loads in MuJoCo and its viewer)."""
+
+    file: Annotated[Path, tyro.conf.Positional]
+    """Genome file."""
+    output: Annotated[Path, tyro.conf.arg(aliases=("-o",))] = Path("robot.xml")
+    """Where to write the MJCF."""
+    genome: GenomeConfig = GenomeConfig()
+    morphology: MorphologyConfig = MorphologyConfig()
+    physics: PhysicsConfig = PhysicsConfig()
+
+    def run(self) -> int:
+        from spacemod_mjx import mjcf
+        from spacemod_mjx.io import atomic_write_text
+
+        g = _load_genome(self.file, self.genome)
+        _check_output(self.output)
+        atomic_write_text(self.output, mjcf.standalone_xml(g, self.morphology, self.physics,
+                                                            name=self.file.stem))
+        print(f"wrote {self.output}")
+        return 0
+
+
+@dataclasses.dataclass(frozen=True)
+class Simulate:
+    """Run exactly N control intervals of one body and save the trajectory (ECI, float64)."""
+
+    file: Annotated[Path, tyro.conf.Positional]
+    """Genome file."""
+    env: Literal["feenv", "meenv"] = "feenv"
+    """feenv: the evader floats free. meenv: it flees at T_maxe during its burns."""
+    policy: str = "zero"
+    """zero (no thrust), random (uniform demands), or a trained policy directory."""
+    steps: int = 58
+    """Control intervals to run (58 x 100 s is one orbit); episode ends are ignored."""
+    seed: int = 0
+    out: Path = Path("traj.npz")
+    """Output .npz: t, r_p, v_p, r_e, v_e, q_p, w_p, fuel_used."""
+    genome: GenomeConfig = GenomeConfig()
+    morphology: MorphologyConfig = MorphologyConfig()
+    physics: PhysicsConfig = PhysicsConfig()
+
+    def run(self) -> int:
+        from spacemod_mjx import simulate
+
+        if self.steps < 1:
+            raise UserError(f"--steps must be at least 1, got {self.steps}")
+        if self.policy not in ("zero", "random"):
+            if Path(self.policy).exists():
+                raise UserError(f"--policy {self.policy}: loading trained policies needs `spacemod train`, "
+                                f"which this version does not have yet; use zero or random")
+            raise UserError(f"--policy {self.policy!r}: expected zero, random or an existing policy directory")
+        g = _load_genome(self.file, self.genome)
+        _check_output(self.out)
+        report = simulate.simulate(g, self.env, self.policy, self.steps, self.seed, self.out,
+                                   self.morphology, self.physics)
+        print(report)
+        return 0
+
+
 COMMANDS = {
     "validate": Validate,
+    "export": Export,
+    "simulate": Simulate,
 }
 
 

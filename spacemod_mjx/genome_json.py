@@ -9,13 +9,13 @@ from __future__ import annotations
 
 import heapq
 import json
-import os
 from pathlib import Path
 
 import numpy as np
 
 from spacemod_mjx import genome as G
 from spacemod_mjx.config import GenomeConfig
+from spacemod_mjx.io import atomic_write_text
 
 FORMAT = "spacemod-genome/1"
 PAPER_FORMAT = "paper-FED"
@@ -285,7 +285,4 @@ def dumps(g: G.Genome, name: str | None = None) -> str:
 
 def save(path, g: G.Genome, name: str | None = None) -> None:
     """Write atomically: a crash never leaves half a genome file."""
-    path = Path(path)
-    tmp = path.with_name(f".{path.name}.tmp{os.getpid()}")
-    tmp.write_text(dumps(g, name), encoding="utf-8")
-    os.replace(tmp, path)
+    atomic_write_text(path, dumps(g, name))

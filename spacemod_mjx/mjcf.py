@@ -48,7 +48,7 @@ from typing import Sequence
 import jax
 import mujoco
 import numpy as np
-from mujoco import mjx
+from spacemod_mjx._mjx import mjx
 
 from spacemod_mjx import genome as G
 from spacemod_mjx.config import MorphologyConfig, PhysicsConfig

@@ -101,6 +101,22 @@ def _dot_minus(x, y, c: float):
     return (s - c) + (r1 + r2 + jnp.sum(xh * yl + xl * yh + xl * yl))
 
 
+def _sqrt(x):
+    # sqrt with one exact-residual Newton correction. On GPU XLA's float32
+    # sqrt is biased (-1.2e-8 relative measured on H100), a systematic error
+    # in the Encke term; this is correctly rounded to within ~1e-8 everywhere.
+    s = jnp.sqrt(x)
+    p, pe = _two_prod(s, s)
+    return s + ((x - p) - pe) / (s + s)
+
+
+def _div(a, b):
+    # a / b with one exact-residual correction, for the same reason as _sqrt.
+    q = a / b
+    p, pe = _two_prod(q, b)
+    return q + ((a - p) - pe) / b
+
+
 @flax.struct.dataclass
 class ReferenceOrbit:
     """Circular reference orbit r_P(t) = R (cos(n t) e1 + sin(n t) e2), ECI.
@@ -251,9 +267,9 @@ def _encke_bracket(e_hat, radius, inv_r, rho):
     # so no ~8 m/s^2 terms are ever subtracted. inv_r: (hi, lo) of 1/R.
     # Returns rho - (F/u) r.
     q = _mul_pair(2.0 * _dot(e_hat, rho) + _mul_pair(_dot(rho, rho), *inv_r), *inv_r)
-    u = (1.0 + q) * jnp.sqrt(1.0 + q)
-    f = q * (3.0 + q * (3.0 + q)) / (1.0 + u)
-    return rho - (f / (1.0 + f)) * (radius * e_hat + rho)
+    u = (1.0 + q) * _sqrt(1.0 + q)
+    f = _div(q * (3.0 + q * (3.0 + q)), 1.0 + u)
+    return rho - _div(f, 1.0 + f) * (radius * e_hat + rho)
 
 
 def differential_gravity(r_ref, rho, mu: float = MU_EARTH) -> jax.Array:

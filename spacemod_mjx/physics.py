@@ -26,7 +26,7 @@ import math
 import jax
 import jax.numpy as jnp
 from flax import struct
-from mujoco import mjx
+from spacemod_mjx._mjx import mjx
 
 from spacemod_mjx import attitude, morphology, orbit
 from spacemod_mjx import genome as G

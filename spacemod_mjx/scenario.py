@@ -18,7 +18,7 @@ from __future__ import annotations
 
 import jax
 import jax.numpy as jnp
-from mujoco import mjx
+from spacemod_mjx._mjx import mjx
 
 from spacemod_mjx import orbit
 from spacemod_mjx.config import PhysicsConfig

@@ -63,3 +63,49 @@ def test_console_script_exit_codes_and_no_traceback(tmp_path):
     assert r.returncode == 2
     assert "Traceback" not in r.stderr and "unknown module type 'robot'" in r.stderr
     assert len(r.stderr.strip().splitlines()) == 1
+
+
+def test_export_writes_loadable_mjcf(tmp_path, capsys):
+    import mujoco
+    out = tmp_path / "robot.xml"
+    assert main(["export", str(GENOMES / "paper_fig1.json"), "-o", str(out)]) == 0
+    m = mujoco.MjModel.from_xml_path(str(out))
+    names = {m.geom(i).name for i in range(m.ngeom)}
+    assert "module_6_propulsion" in names and m.nu == 3 + 3
+    assert main(["export", str(GENOMES / "paper_fig1.json"), "-o", str(tmp_path / "no" / "x.xml")]) == 2
+    assert "does not exist" in capsys.readouterr().err
+
+
+def test_simulate_writes_eci_trajectory(tmp_path, capsys):
+    import numpy as np
+    out = tmp_path / "traj.npz"
+    args = ["simulate", str(GENOMES / "symmetric_cross.json"), "--env", "meenv", "--policy", "random",
+            "--steps", "3", "--seed", "4", "--out", str(out)]
+    assert main(args) == 0
+    assert "wrote" in capsys.readouterr().out
+    d = np.load(out)
+    assert d["t"].tolist() == [0.0, 100.0, 200.0, 300.0]
+    for k in ("r_p", "v_p", "r_e", "v_e", "w_p"):
+        assert d[k].shape == (4, 3) and d[k].dtype == np.float64
+    assert d["q_p"].shape == (4, 4) and d["fuel_used"].shape == (4,)
+    # ECI: the evader starts on the circular orbit of radius R, 50 km from the pursuer.
+    assert np.linalg.norm(d["r_e"][0]) == pytest.approx(6_971_393.0, abs=1.0)
+    assert np.linalg.norm(d["v_e"][0]) == pytest.approx(np.sqrt(3.986004418e14 / 6_971_393.0), rel=1e-6)
+    assert np.linalg.norm(d["r_p"][0] - d["r_e"][0]) == pytest.approx(50_000.0, abs=0.05)
+    assert (np.diff(d["fuel_used"]) >= 0).all() and d["fuel_used"][-1] > 0
+    # Same seed, same file.
+    again = tmp_path / "again.npz"
+    assert main(args[:-1] + [str(again)]) == 0
+    assert all(np.array_equal(d[k], np.load(again)[k]) for k in d)
+
+
+@pytest.mark.parametrize("extra,needle", [
+    (["--steps", "0"], "--steps must be at least 1"),
+    (["--policy", "smart"], "expected zero, random or an existing policy directory"),
+    (["--env", "space"], "--env"),
+    (["--physics.burn-time", "500"], "burn_time must be in (0, control_interval)"),
+])
+def test_simulate_rejects_bad_flags(capsys, extra, needle):
+    assert main(["simulate", str(GENOMES / "paper_fig1.json")] + extra) == 2
+    err = capsys.readouterr().err
+    assert needle in err and len(err.strip().splitlines()) == 1

@@ -11,7 +11,7 @@ import jax.numpy as jnp
 import mujoco
 import numpy as np
 import pytest
-from mujoco import mjx
+from spacemod_mjx._mjx import mjx
 
 from conftest import POP, member, random_population
 from spacemod_mjx import genome as G

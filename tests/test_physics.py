@@ -8,7 +8,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 import pytest
-from mujoco import mjx
+from spacemod_mjx._mjx import mjx
 
 from spacemod_mjx import attitude, genome_json as J, mjcf, orbit, physics, rollout, scenario
 from spacemod_mjx.config import MorphologyConfig, PhysicsConfig
