@@ -20,7 +20,7 @@ from typing import Annotated, Literal
 
 import tyro
 
-from spacemod_mjx.config import GenomeConfig, MorphologyConfig, PhysicsConfig
+from spacemod_mjx.config import GenomeConfig, MorphologyConfig, PhysicsConfig, TaskConfig
 
 USER_ERROR = 2
 
@@ -100,7 +100,7 @@ class Simulate:
     file: Annotated[Path, tyro.conf.Positional]
     """Genome file."""
     env: Literal["feenv", "meenv"] = "feenv"
-    """feenv: the evader floats free. meenv: it flees at T_maxe during its burns."""
+    """Task environment: feenv (free-floating evader) or meenv (it flees at T_maxe during its burns)."""
     policy: str = "zero"
     """zero (no thrust), random (uniform demands), or a trained policy directory."""
     steps: int = 58
@@ -111,6 +111,7 @@ class Simulate:
     genome: GenomeConfig = GenomeConfig()
     morphology: MorphologyConfig = MorphologyConfig()
     physics: PhysicsConfig = PhysicsConfig()
+    task: TaskConfig = TaskConfig()
 
     def run(self) -> int:
         from spacemod_mjx import simulate
@@ -125,7 +126,7 @@ class Simulate:
         g = _load_genome(self.file, self.genome)
         _check_output(self.out)
         report = simulate.simulate(g, self.env, self.policy, self.steps, self.seed, self.out,
-                                   self.morphology, self.physics)
+                                   self.morphology, self.physics, self.task)
         print(report)
         return 0
 

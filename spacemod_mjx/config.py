@@ -136,12 +136,21 @@ class PhysicsConfig:
     evader_thrust: float = 100.0
     """T_maxe in Table 1, N: the maneuvering evader's thrust (MEEnv)."""
 
+    evader_impulse: float = 2 * 260.0 * 9.80665 * 0.47
+    """N s of propellant the maneuvering evader may spend (MEEnv). Not in the
+    paper. Unlimited, its 100 N for every burn would add 6.7 m/s per interval
+    forever, more delta-v than any pursuer's tank holds, and no body could
+    succeed. The default is two of the paper's energy modules (2,396 N s,
+    16 m/s on 150 kg): half of what the Fig. 1 body carries per kilogram."""
+
     evader_radius: float = 0.5
     """m, radius of the evader's sphere; visual only (it is a point mass)."""
 
-    wheel_torque: float = 0.2
+    wheel_torque: float = 1.0
     """N m per body axis, the reaction wheels' saturation torque. Not in the
-    paper. 0.2 N m is the class of wheel flown on 100 kg small satellites."""
+    paper. 1 N m is the large-wheel end of what 100-200 kg spacecraft fly: it
+    holds a 50 N thruster whose line of action misses the centre of mass by
+    2 cm, so near-symmetric bodies can thrust and lopsided ones cannot."""
 
     attitude_bandwidth: float = 0.5
     """rad/s, natural frequency of the PD attitude law (critically damped);
@@ -160,7 +169,7 @@ class PhysicsConfig:
                      "evader_radius", "attitude_bandwidth"):
             if not getattr(self, name) > 0:
                 raise ValueError(f"{name} must be positive, got {getattr(self, name)!r}")
-        for name in ("fuel_per_energy_module", "evader_thrust", "wheel_torque"):
+        for name in ("fuel_per_energy_module", "evader_thrust", "wheel_torque", "evader_impulse"):
             if not getattr(self, name) >= 0:
                 raise ValueError(f"{name} must be non-negative, got {getattr(self, name)!r}")
         if not 0 < self.burn_time < self.control_interval:
@@ -172,3 +181,63 @@ class PhysicsConfig:
         for name in ("burn_substeps", "coast_substeps"):
             if not isinstance(getattr(self, name), int) or getattr(self, name) < 1:
                 raise ValueError(f"{name} must be a positive integer, got {getattr(self, name)!r}")
+
+
+@dataclasses.dataclass(frozen=True)
+class TaskConfig:
+    """The pursuit-evasion task (paper sections 2.2, 3.4, Table 1) and our choices."""
+
+    start_distance: float = 50_000.0
+    """d_p in Table 1, m: the pursuer starts this far from the evader."""
+
+    start_velocity: str = "drift_free"
+    """Pursuer's initial relative velocity: "drift_free" (Clohessy-Wiltshire,
+    no secular drift; see scenario.py) or "match" (the evader's velocity)."""
+
+    d_safe: float = 100.0
+    """Table 1, m: inner radius of the success shell."""
+
+    d_work: float = 1_000.0
+    """Table 1, m: outer radius of the success shell."""
+
+    success_reward: float = 100.0
+    """r_success (paper eq. 17)."""
+
+    boundary_penalty: float = 150.0
+    """r_b (paper eq. 18)."""
+
+    w_distance: float = 2e-3
+    """omega_1 per metre of closing (Delta d). Not in the paper. Closing the whole
+    50 km then earns about 100, the same as the success bonus, so the shaping
+    guides without drowning the goal."""
+
+    w_thrust: float = 0.05
+    """omega_2 per newton of |u_p|, the pursuer's mean thrust during the burn.
+    Not in the paper. A full burn of one 50 N thruster costs 2.5; spending a
+    3-energy-module tank (3,595 N s) costs 18, a fifth of the success bonus, so
+    fuel matters without making doing nothing the best policy."""
+
+    boundary_margin: float = 75_000.0
+    """b_min = R - margin and b_max = R + margin on |r_p|, m. Not in the paper.
+    The pursuer starts up to 50 km off the reference radius and its drift-free
+    orbit keeps that radial offset; 75 km ends only episodes that run away."""
+
+    episode_steps: int = 120
+    """Control intervals per episode (120 x 100 s = 2 orbits). Not in the paper.
+    Two orbits let the relative-orbit dynamics do part of the work, so the
+    paper's fuel suffices (one orbit costs about twice the delta-v)."""
+
+    end_when_spent: bool = True
+    """End the episode, with no penalty, once the fuel is gone and the range is
+    opening: nothing the policy does can change the outcome then."""
+
+    def __post_init__(self):
+        for name in ("start_distance", "d_work", "boundary_margin"):
+            if not getattr(self, name) > 0:
+                raise ValueError(f"{name} must be positive, got {getattr(self, name)!r}")
+        if not 0 <= self.d_safe < self.d_work:
+            raise ValueError(f"need 0 <= d_safe < d_work, got {self.d_safe!r}, {self.d_work!r}")
+        if not isinstance(self.episode_steps, int) or self.episode_steps < 1:
+            raise ValueError(f"episode_steps must be a positive integer, got {self.episode_steps!r}")
+        if self.start_velocity not in ("drift_free", "match"):
+            raise ValueError(f"start_velocity must be 'drift_free' or 'match', got {self.start_velocity!r}")

@@ -191,10 +191,24 @@ def _sub(parent: ET.Element, tag: str, **attrs) -> ET.Element:
     return ET.SubElement(parent, tag, {k: v for k, v in attrs.items() if v is not None})
 
 
-def _fullinertia(inertia: np.ndarray) -> str:
-    """MuJoCo's fullinertia order: ixx iyy izz ixy ixz iyz."""
-    i = np.asarray(inertia)
-    return _vec([i[0, 0], i[1, 1], i[2, 2], i[0, 1], i[0, 2], i[1, 2]])
+def _inertial_frame(inertia: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Principal moments [3] and a quaternion [4] of their axes, never the identity.
+
+    MuJoCo marks a body whose inertia axes coincide with its frame as
+    "simple" and then stores a sparser mass matrix; that sparsity is static
+    metadata in MJX, so one symmetric genome would not batch with the rest.
+    A diagonal inertia is therefore written in a frame turned 90 degrees
+    about z (the same tensor, moments x and y swapped).
+    """
+    moments, axes = np.linalg.eigh(np.asarray(inertia, np.float64))
+    axes[:, 2] = np.cross(axes[:, 0], axes[:, 1])
+    quat = np.zeros(4)
+    mujoco.mju_mat2Quat(quat, axes.flatten())
+    if abs(abs(quat[0]) - 1.0) < 1e-9:
+        axes = np.stack([axes[:, 1], -axes[:, 0], axes[:, 2]], axis=1)
+        moments = moments[[1, 0, 2]]
+        mujoco.mju_mat2Quat(quat, axes.flatten())
+    return moments, quat
 
 
 def _default_timestep(phys: PhysicsConfig) -> float:
@@ -217,7 +231,8 @@ def _robot(world: ET.Element, asm: Assembly, morph: MorphologyConfig, slots: int
     half = 0.5 * morph.module_edge
     robot = _sub(world, "body", name="robot", pos="0 0 0")
     _sub(robot, "freejoint", name=ROBOT_JOINT)
-    _sub(robot, "inertial", pos="0 0 0", mass=_num(asm.mass), fullinertia=_fullinertia(asm.inertia))
+    moments, quat = _inertial_frame(asm.inertia)
+    _sub(robot, "inertial", pos="0 0 0", mass=_num(asm.mass), diaginertia=_vec(moments), quat=_vec(quat))
     for s in range(asm.n if slots is None else slots):
         used = s < asm.n
         label = f"module_{s}_{G.MODULE_TYPES[asm.types[s]]}" if slots is None else f"module_{s}"

@@ -11,12 +11,13 @@ DESIGN.md, "Physics / Frames and float32". Beyond that, float32 has traps that
 each cost 0.1-1 m per orbit at large offsets (all measured; see comments):
 constants rounded once are *systematic* errors (1/6, 1/R, mu/R^3, and XLA turns
 x / c into x * float32(1/c)); float32 basis vectors are not orthonormal;
-n*t loses precision with t; increments rounded to float32 random-walk. The
-state is therefore a (hi, lo) pair, advanced in double-float arithmetic built
-from error-free transformations that stay exact under FMA contraction.
+n*t loses precision with t; XLA's GPU sqrt is biased; increments rounded to
+float32 random-walk. The state is therefore a (hi, lo) pair, advanced in
+double-float arithmetic built from error-free transformations that stay exact
+under FMA contraction.
 
 Measured (one orbit from 50 km, drifting to 100-1,700 km, vs float64 DOP853,
-8 seeds, coast and 200 s burn): dt = 10 s gives 0.7-1.5 cm median, 12 cm
+8 seeds, coast and 200 s burn): dt = 10 s gives 0.9-1.3 cm median, 7 cm
 worst; plain float32 accumulation gives 1-4 m. float64 truncation alone is
 ~2 mm / 3 cm / 1 m at dt = 10 / 20 / 50 s; the rest is float32 noise that
 grows with |rho| (mm at the tens of km the pursuit works at).

@@ -83,6 +83,7 @@ class SimState:
     q: [4] robot attitude (body to inertial); w: [3] body rates, rad/s.
     q_target: [4] attitude the wheels hold.
     impulse: [] N s of propellant impulse spent.
+    evader_impulse: [] N s the evader has spent.
     data: mjx.Data of the robot template (only its actuator inputs and the
     attitude matter; its translation is pinned at the origin).
     """
@@ -95,6 +96,7 @@ class SimState:
     w: jax.Array
     q_target: jax.Array
     impulse: jax.Array
+    evader_impulse: jax.Array
     data: mjx.Data
 
 
@@ -102,11 +104,31 @@ class SimState:
 class StepInfo:
     """What one control interval did. impulse: [] N s spent by the pursuer;
     mean_force: [3] inertial N, its net force averaged over the interval;
-    max_rate: [] rad/s, the largest body rate seen in the interval."""
+    max_rate: [] rad/s, the largest body rate seen in the interval;
+    distance: [S] m, pursuer-evader distance after each of the S substeps, so
+    that a pass through a thin shell between two control steps is seen."""
 
     impulse: jax.Array
     mean_force: jax.Array
     max_rate: jax.Array
+    distance: jax.Array
+
+
+def relative_position(state: SimState):
+    """Pursuer minus evader, m: [3] (both compensated halves included)."""
+    p, e = state.pursuer, state.evader
+    return (p.rho - e.rho) + (p.rho_c - e.rho_c)
+
+
+def relative_velocity(state: SimState):
+    """Pursuer minus evader velocity, m/s: [3]."""
+    p, e = state.pursuer, state.evader
+    return (p.v - e.v) + (p.v_c - e.v_c)
+
+
+def separation(state: SimState):
+    """Pursuer-evader distance, m: []."""
+    return jnp.linalg.norm(relative_position(state))
 
 
 def fuel_used_kg(state: SimState, phys: PhysicsConfig = PhysicsConfig()):
@@ -132,11 +154,12 @@ def _pin(data: mjx.Data, q, w, ctrl) -> mjx.Data:
     return data.replace(qpos=qpos, qvel=qvel, ctrl=ctrl)
 
 
-def _evader_accel(state: SimState, phys: PhysicsConfig, fleeing: bool):
-    if not fleeing:
-        return jnp.zeros(3)
-    away = (state.evader.rho - state.pursuer.rho) + (state.evader.rho_c - state.pursuer.rho_c)
-    return phys.evader_thrust / phys.evader_mass * away / jnp.maximum(jnp.linalg.norm(away), 1e-6)
+def _evader_thrust(state: SimState, phys: PhysicsConfig, h):
+    """The fleeing evader's acceleration [3] and impulse [] over a substep h."""
+    away = -relative_position(state)
+    scale = jnp.clip((phys.evader_impulse - state.evader_impulse) / (phys.evader_thrust * h + 1e-12), 0.0, 1.0)
+    accel = scale * phys.evader_thrust / phys.evader_mass * away / jnp.maximum(jnp.linalg.norm(away), 1e-6)
+    return accel, scale * phys.evader_thrust * h
 
 
 def _translate(ref, t, s: orbit.RelState, accel, h, gravity: bool) -> orbit.RelState:
@@ -194,12 +217,13 @@ def _substep(model: mjx.Model, body: Body, phys: PhysicsConfig, fleeing: bool,
     if phys.dynamics != "paper":
         q, w = attitude.rotation_step(q, w, torque, body.moments, body.axes, h,
                                       max(1, math.ceil(h / phys.rotation_dt - 1e-9)))
-    a_e = _evader_accel(state, phys, fleeing) if burning else jnp.zeros(3)
+    a_e, spent_e = _evader_thrust(state, phys, h) if (burning and fleeing) else (jnp.zeros(3), 0.0)
     pursuer = _translate(state.ref, t, state.pursuer, force / body.mass, h, phys.gravity)
     evader = _translate(state.ref, t, state.evader, a_e, h, phys.gravity)
     state = state.replace(pursuer=pursuer, evader=evader, q=q, w=w, data=data,
-                          impulse=jnp.minimum(state.impulse + spent, body.impulse_budget))
-    return state, (jnp.asarray(spent, jnp.float32), force * h, jnp.linalg.norm(w))
+                          impulse=jnp.minimum(state.impulse + spent, body.impulse_budget),
+                          evader_impulse=state.evader_impulse + spent_e)
+    return state, (jnp.asarray(spent, jnp.float32), force * h, jnp.linalg.norm(w), separation(state))
 
 
 def control_step(model: mjx.Model, body: Body, phys: PhysicsConfig, fleeing: bool,
@@ -219,9 +243,10 @@ def control_step(model: mjx.Model, body: Body, phys: PhysicsConfig, fleeing: boo
             return _substep(model, body, phys, fleeing, state, t, h, demand, burning)
         return jax.lax.scan(one, state, jnp.arange(n))
 
-    state, (imp_b, f_b, rate_b) = phase(state, phys.burn_substeps, h_burn, t0, True)
-    state, (imp_c, f_c, rate_c) = phase(state, phys.coast_substeps, h_coast, t0 + phys.burn_time, False)
+    state, (imp_b, f_b, rate_b, d_b) = phase(state, phys.burn_substeps, h_burn, t0, True)
+    state, (imp_c, f_c, rate_c, d_c) = phase(state, phys.coast_substeps, h_coast, t0 + phys.burn_time, False)
     info = StepInfo(impulse=jnp.sum(imp_b) + jnp.sum(imp_c),
                     mean_force=(jnp.sum(f_b, 0) + jnp.sum(f_c, 0)) / phys.control_interval,
-                    max_rate=jnp.maximum(jnp.max(rate_b), jnp.max(rate_c)))
+                    max_rate=jnp.maximum(jnp.max(rate_b), jnp.max(rate_c)),
+                    distance=jnp.concatenate([d_b, d_c]))
     return state.replace(steps=state.steps + 1), info

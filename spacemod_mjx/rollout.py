@@ -42,22 +42,40 @@ class Record:
     q: jax.Array
     w: jax.Array
     impulse: jax.Array
+    max_rate: jax.Array   # largest body rate during the interval that ended here (0 in row 0)
 
 
-def _record(s: physics.SimState) -> Record:
-    return Record(s.steps, s.pursuer, s.evader, s.q, s.w, s.impulse)
+def _record(s: physics.SimState, max_rate=0.0) -> Record:
+    return Record(s.steps, s.pursuer, s.evader, s.q, s.w, s.impulse, jnp.asarray(max_rate, jnp.float32))
 
 
 def rollout(key, model, body, phys: PhysicsConfig, fleeing: bool, state: physics.SimState,
             policy: Policy, n: int):
     """Run n control intervals. Returns (final state, Record stacked to [n+1, ...])."""
     def one(state, k):
-        state, _ = physics.control_step(model, body, phys, fleeing, state, policy(k, state))
-        return state, _record(state)
+        state, info = physics.control_step(model, body, phys, fleeing, state, policy(k, state))
+        return state, _record(state, info.max_rate)
 
     final, rows = jax.lax.scan(one, state, jax.random.split(key, n))
     first = jax.tree_util.tree_map(lambda x: x[None], _record(state))
     return final, jax.tree_util.tree_map(lambda a, b: jnp.concatenate([a, b]), first, rows)
+
+
+def env_rollout(key, env, policy: Policy, n: int):
+    """Run n steps of a PursuitEnv from a fresh reset, through episode ends.
+
+    Returns (first brax State, Record [n+1, ...], metrics {name: [n]}).
+    """
+    k0, k1 = jax.random.split(key)
+    first = env.reset(k0)
+
+    def one(state, k):
+        state = env.step(state, policy(k, state.pipeline_state))
+        return state, (_record(state.pipeline_state), state.metrics)
+
+    _, (rows, metrics) = jax.lax.scan(one, first, jax.random.split(k1, n))
+    head = jax.tree_util.tree_map(lambda x: x[None], _record(first.pipeline_state))
+    return first, jax.tree_util.tree_map(lambda a, b: jnp.concatenate([a, b]), head, rows), metrics
 
 
 def to_eci_arrays(ref: orbit.ReferenceOrbit, rec: Record, phys: PhysicsConfig) -> dict:

@@ -58,5 +58,6 @@ def initial_state(key, data: mjx.Data, phys: PhysicsConfig = PhysicsConfig(),
         steps=jnp.array(0, jnp.int32), ref=ref,
         pursuer=orbit.rel_state(rho, v), evader=orbit.rel_state(jnp.zeros(3), jnp.zeros(3)),
         q=IDENTITY, w=jnp.zeros(3), q_target=IDENTITY, impulse=jnp.array(0.0, jnp.float32),
+        evader_impulse=jnp.array(0.0, jnp.float32),
         data=data,
     )

@@ -119,7 +119,7 @@ def test_standalone_xml_loads_with_names_and_options(fig1, fig1_model, tmp_path)
     path.write_text(xml)
     m = mujoco.MjModel.from_xml_path(str(path))
     assert m.nbody == 3 and m.ngeom == 12 and m.nsite == 3 and m.nu == 6 and m.njnt == 2
-    assert 'fullinertia=' in xml and 'integrator="Euler"' in xml and "<freejoint" in xml
+    assert 'diaginertia=' in xml and 'integrator="Euler"' in xml and "<freejoint" in xml
 
     geom_names = [name(m, mujoco.mjtObj.mjOBJ_GEOM, i) for i in range(m.ngeom)]
     types = [G.MODULE_TYPES[t] for t in fig1.types[:11]]

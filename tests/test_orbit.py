@@ -171,7 +171,7 @@ def test_one_orbit_coast_vs_solve_ivp():
 def test_one_orbit_with_burn_vs_solve_ivp():
     err = _final_errors(thrust=True)
     print("burn+coast final position errors [m]:", np.round(err, 4))
-    assert err[1::2].max() < 0.2  # measured <= 0.03 m here (0.12 m worst of 8 seeds)
+    assert err[1::2].max() < 0.2  # measured <= 0.05 m here (0.07 m worst of 8 seeds)
 
 
 def test_compensated_accumulation_helps():

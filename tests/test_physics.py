@@ -125,14 +125,18 @@ def test_off_centre_thrust_gives_the_analytic_torque():
 
 def test_attitude_hold_symmetric_vs_lopsided():
     # Full burns for 5 intervals, wheels on.
+    err = lambda rec, i: max(float(np.linalg.norm(np.asarray(attitude.attitude_error(q, scenario.IDENTITY))))
+                             for q in rec.q[i])
     _, rec = run(PHYS, np.tile([1.0, 1.0, 0.0], (5, 1)))
-    err = lambda i: max(float(np.linalg.norm(np.asarray(attitude.attitude_error(q, scenario.IDENTITY))))
-                        for q in rec.q[i])
-    assert err(1) < 1e-4                                 # cross: centred thrust, held
-    # The lever's thruster makes ~15 N m against 0.2 N m of wheel torque.
-    _, rec2 = run(PHYS, np.tile([-1.0, 0.0, 0.0], (5, 1)))
-    assert max(float(np.linalg.norm(np.asarray(attitude.attitude_error(q, scenario.IDENTITY))))
-               for q in rec2.q[2]) > 0.5
+    assert err(rec, 1) < 1e-4 and float(rec.max_rate[1].max()) < 1e-4      # cross: centred thrust, held
+    full = 2 * 50.0 * PHYS.burn_time
+    assert float(rec.impulse[1, 1]) == pytest.approx(full, rel=1e-5)
+    # The lever's thruster makes 7.5 N m against 1 N m of wheel torque: the
+    # wheels saturate, the body turns until the interlock cuts the thrust,
+    # and only part of the burn is delivered.
+    _, rec = run(PHYS, np.tile([-1.0, 0.0, 0.0], (5, 1)))
+    assert float(rec.max_rate[2].max()) > 0.3
+    assert float(rec.impulse[2, 1]) < 0.5 * 50.0 * PHYS.burn_time
 
 
 def test_random_actions_stay_finite():

@@ -1,0 +1,1 @@
+"""Task environments: the pursuit-evasion task as Brax environments over MJX."""

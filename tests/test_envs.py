@@ -1,0 +1,172 @@
+"""FEEnv / MEEnv: reset, step, rewards, termination, batching, the reference law."""
+
+import dataclasses
+import functools
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pytest
+
+from spacemod_mjx import genome_json as J, mjcf, orbit, physics, reference
+from spacemod_mjx.benchmarks import random_bodies
+from spacemod_mjx.config import PhysicsConfig, TaskConfig
+from spacemod_mjx.envs import pursuit
+
+from conftest import GENOMES
+
+TASK = TaskConfig()
+
+
+@functools.lru_cache(maxsize=None)
+def env(name="feenv", phys=PhysicsConfig()):
+    return pursuit.for_genome(name, J.load(GENOMES / "six_thrusters.json"), phys=phys)
+
+
+@functools.lru_cache(maxsize=None)
+def jitted(name="feenv", phys=PhysicsConfig()):
+    e = env(name, phys)
+    return jax.jit(e.reset), jax.jit(e.step)
+
+
+def place(state, rho_p, v_p, rho_e=(0.0, 0.0, 0.0), v_e=(0.0, 0.0, 0.0)):
+    """A hand-set state: positions and velocities relative to the reference point."""
+    sim = state.pipeline_state
+    sim = sim.replace(pursuer=orbit.rel_state(jnp.asarray(rho_p), jnp.asarray(v_p)),
+                      evader=orbit.rel_state(jnp.asarray(rho_e), jnp.asarray(v_e)))
+    return state.replace(pipeline_state=sim, metrics={**state.metrics, "distance": physics.separation(sim)})
+
+
+def test_reset_and_step_jit_with_documented_shapes():
+    reset, step = jitted()
+    s = reset(jax.random.PRNGKey(0))
+    assert s.obs.shape == (pursuit.OBS_SIZE,) and env().observation_size == 27 and env().action_size == 3
+    assert float(s.metrics["distance"]) == pytest.approx(TASK.start_distance, abs=0.05)
+    assert float(s.obs[18]) == 1.0 and float(s.obs[19]) == 1.0          # full tank, full time
+    assert np.allclose(np.linalg.norm(np.asarray(s.obs[0:3])), 1.0, atol=1e-5)
+    s2 = step(s, jnp.array([0.3, -0.2, 0.1]))
+    assert np.isfinite(np.asarray(s2.obs)).all() and float(s2.metrics["time"]) == 100.0
+    assert 0 < float(s2.obs[18]) < 1.0 and float(s2.obs[19]) == pytest.approx(1 - 1 / TASK.episode_steps)
+    assert np.abs(np.asarray(s2.obs)).max() < 10
+
+
+def test_success_inside_the_shell_ends_with_bonus():
+    reset, step = jitted()
+    s = place(reset(jax.random.PRNGKey(1)), (600.0, 0.0, 0.0), (0.0, 0.0, 0.0))
+    s2 = step(s, jnp.zeros(3))
+    assert float(s2.done) == 1.0 and float(s2.metrics["success"]) == 1.0
+    assert float(s2.reward) == pytest.approx(100.0, abs=2.0)
+    assert float(s2.info["truncation"]) == 0.0
+
+
+def test_passing_through_the_shell_between_steps_counts():
+    # From 2 km closing at 30 m/s the pursuer is inside the shell only in mid-interval.
+    reset, step = jitted()
+    s = place(reset(jax.random.PRNGKey(1)), (2000.0, 0.0, 0.0), (-30.0, 0.0, 0.0))
+    s2 = step(s, jnp.zeros(3))
+    assert float(s2.metrics["distance"]) > TASK.d_work
+    assert float(s2.metrics["success"]) == 1.0
+
+
+def test_too_close_is_not_success():
+    reset, step = jitted()
+    s = place(reset(jax.random.PRNGKey(1)), (20.0, 0.0, 0.0), (0.0, 0.0, 0.0))
+    s2 = step(s, jnp.zeros(3))
+    assert float(s2.metrics["success"]) == 0.0 and float(s2.done) == 0.0
+
+
+def test_boundary_penalty():
+    reset, step = jitted()
+    s = reset(jax.random.PRNGKey(2))
+    up = np.asarray(s.pipeline_state.ref.e1)        # radial at t = 0
+    s = place(s, tuple(up * (TASK.boundary_margin + 5_000.0)), (0.0, 0.0, 0.0))
+    s2 = step(s, jnp.zeros(3))
+    assert float(s2.metrics["out_of_bounds"]) == 1.0 and float(s2.done) == 1.0
+    assert float(s2.reward) < -140.0
+
+
+def test_closing_distance_is_rewarded_and_opening_punished():
+    reset, step = jitted()
+    s = reset(jax.random.PRNGKey(3))
+    along = np.asarray(s.pipeline_state.ref.e2)
+    closing = step(place(s, tuple(along * 20_000.0), tuple(-along * 10.0)), jnp.zeros(3))
+    opening = step(place(s, tuple(along * 20_000.0), tuple(along * 10.0)), jnp.zeros(3))
+    d_close = 20_000.0 - float(closing.metrics["distance"])
+    assert d_close > 500.0
+    assert float(closing.reward) == pytest.approx(TASK.w_distance * d_close, rel=1e-3)
+    assert float(opening.reward) < 0.0
+    # Thrust costs omega_2 |u_p|, |u_p| the mean thrust of the burn (at most 50 N here).
+    burn = step(place(s, tuple(along * 20_000.0), tuple(-along * 10.0)), jnp.array([1.0, 0.0, 0.0]))
+    d_burn = 20_000.0 - float(burn.metrics["distance"])
+    thrust = float(burn.metrics["fuel_used"]) * 260.0 * orbit.G0 / PhysicsConfig().burn_time
+    assert 10.0 < thrust <= 50.0 + 1e-3
+    assert float(burn.reward) == pytest.approx(TASK.w_distance * d_burn - TASK.w_thrust * thrust, abs=1e-3)
+
+
+def test_meenv_evader_thrusts_away_at_tmaxe():
+    phys = dataclasses.replace(PhysicsConfig(), gravity=False)
+    reset, step = jitted("meenv", phys)
+    s = place(reset(jax.random.PRNGKey(4)), (3000.0, 4000.0, 0.0), (0.0, 0.0, 0.0))
+    s2 = step(s, jnp.zeros(3))
+    dv = np.asarray(s2.pipeline_state.evader.v)
+    away = -np.array([3000.0, 4000.0, 0.0]) / 5000.0
+    assert np.allclose(dv, away * 100.0 / 150.0 * phys.burn_time, rtol=1e-4, atol=1e-5)
+    # FEEnv's evader stays put.
+    reset_f, step_f = jitted("feenv", phys)
+    s3 = step_f(place(reset_f(jax.random.PRNGKey(4)), (3000.0, 4000.0, 0.0), (0.0, 0.0, 0.0)), jnp.zeros(3))
+    assert np.allclose(np.asarray(s3.pipeline_state.evader.v), 0.0)
+
+
+def test_feenv_and_meenv_start_identically():
+    a = jitted("feenv")[0](jax.random.PRNGKey(5))
+    b = jitted("meenv")[0](jax.random.PRNGKey(5))
+    for x, y in zip(jax.tree_util.tree_leaves(a.pipeline_state), jax.tree_util.tree_leaves(b.pipeline_state)):
+        assert np.array_equal(np.asarray(x), np.asarray(y))
+    assert np.array_equal(np.asarray(a.obs), np.asarray(b.obs))
+
+
+def test_registry_and_bad_name():
+    e = env()
+    assert isinstance(pursuit.make("meenv", e.model, e.body), pursuit.PursuitEnv)
+    with pytest.raises(ValueError, match="unknown env 'xenv'"):
+        pursuit.make("xenv", e.model, e.body)
+
+
+def test_population_of_100_random_genomes_stays_finite():
+    # 100 bodies x 1 env x 100 random steps = 10^4 env steps, one jit.
+    genomes = random_bodies(jax.random.PRNGKey(9), 100)
+    models, in_axes = mjcf.batch_models(genomes)
+    bodies = jax.vmap(physics.body_from_genome)(genomes)
+    e = pursuit.make("meenv", mjcf.model_slice(models, in_axes, 0), jax.tree_util.tree_map(lambda x: x[0], bodies))
+    reset, step = pursuit.population_fns(e, in_axes)
+
+    @jax.jit
+    def run(key):
+        s = reset(jax.random.split(key, 100).reshape(100, 1, -1), models, bodies)
+
+        def one(s, k):
+            a = jax.random.uniform(k, (100, 1, 3), minval=-1, maxval=1)
+            s = step(models, bodies, s, a)
+            return s, (jnp.all(jnp.isfinite(s.obs)), jnp.all(jnp.isfinite(s.reward)))
+        return jax.lax.scan(one, s, jax.random.split(key, 100))
+
+    final, (obs_ok, rew_ok) = run(jax.random.PRNGKey(10))
+    assert bool(obs_ok.all()) and bool(rew_ok.all())
+    assert final.obs.shape == (100, 1, pursuit.OBS_SIZE)
+
+
+def test_reference_law_succeeds_on_feenv():
+    e = env()
+
+    @jax.jit
+    def episode(key):
+        s = e.reset(key)
+
+        def one(c, _):
+            s, succ, done = c
+            s2 = e.step(s, reference.action(e, s.pipeline_state))
+            return (s2, jnp.maximum(succ, (1 - done) * s2.metrics["success"]), jnp.maximum(done, s2.done)), None
+        return jax.lax.scan(one, (s, 0.0, 0.0), None, length=TASK.episode_steps)[0][1]
+
+    successes = [float(episode(jax.random.PRNGKey(k))) for k in range(4)]
+    assert sum(successes) >= 1
