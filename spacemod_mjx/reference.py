@@ -71,3 +71,39 @@ def action(env, sim: physics.SimState, cfg: ReferenceConfig = ReferenceConfig())
     avail = jnp.where(f_body >= 0, body.axis_force[0::2], body.axis_force[1::2])
     d_body = jnp.clip(jnp.where(avail > 0, f_body / jnp.maximum(avail, 1e-9), 0.0), -1.0, 1.0)
     return jnp.clip(rot @ d_body, -1.0, 1.0)
+
+
+def evaluate(env, episodes: int, seed: int = 0, cfg: ReferenceConfig = ReferenceConfig()) -> dict:
+    """Run the law for ``episodes`` fresh episodes of ``env``: success rate, fuel, time."""
+    import jax
+    import numpy as np
+
+    steps = env.task.episode_steps
+
+    def episode(key):
+        s = env.reset(key)
+
+        def one(c, _):
+            s, done, succ, fuel, t = c
+            s2 = env.step(s, action(env, s.pipeline_state, cfg))
+            alive = 1.0 - done
+            succ = jnp.maximum(succ, alive * s2.metrics["success"])
+            fuel = jnp.where(alive > 0, s2.metrics["fuel_used"], fuel)
+            t = jnp.where(alive > 0, s2.metrics["time"], t)
+            return (s2, jnp.maximum(done, s2.done), succ, fuel, t), None
+
+        zero = jnp.zeros((), jnp.float32)
+        (_, _, succ, fuel, t), _ = jax.lax.scan(one, (s, zero, zero, zero, zero), None, length=steps)
+        return succ, fuel, t
+
+    succ, fuel, t = (np.asarray(x) for x in jax.jit(jax.vmap(episode))(
+        jax.random.split(jax.random.PRNGKey(seed), episodes)))
+    won = succ > 0
+    return {
+        "episodes": episodes,
+        "success_rate": float(won.mean()),
+        "fuel_used_kg_mean": float(fuel.mean()),
+        "fuel_used_kg_success_mean": float(fuel[won].mean()) if won.any() else None,
+        "time_to_success_s_median": float(np.median(t[won])) if won.any() else None,
+        "tank_kg": float(env.body.impulse_budget) / (env.phys.specific_impulse * 9.80665),
+    }

@@ -1,0 +1,47 @@
+"""Success rate and fuel of the CW reference pursuit law.
+
+    python scripts/eval_reference.py --episodes 64 --out results/reference_controller.json
+
+Runs the paper's Fig. 1 body and the six-thruster body on FEEnv and MEEnv, in
+rigid and paper dynamics, and prints a Markdown table.
+"""
+
+import argparse
+import json
+import time
+from pathlib import Path
+
+from spacemod_mjx import genome_json, reference
+from spacemod_mjx.config import PhysicsConfig
+from spacemod_mjx.envs import pursuit
+from spacemod_mjx.io import atomic_write_text
+
+ROOT = Path(__file__).resolve().parents[1]
+BODIES = {"paper_fig1": ROOT / "assets/genomes/paper_fig1.json",
+          "six_thrusters": ROOT / "assets/genomes/six_thrusters.json"}
+
+if __name__ == "__main__":
+    p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    p.add_argument("--episodes", type=int, default=64)
+    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--out", type=Path, default=None)
+    a = p.parse_args()
+    rows = []
+    print("| body | env | dynamics | success | fuel used (kg, mean) | tank (kg) | median time to success (s) |")
+    print("| --- | --- | --- | --- | --- | --- | --- |")
+    for body, path in BODIES.items():
+        g = genome_json.load(path)
+        for env_name in ("feenv", "meenv"):
+            for mode in ("rigid", "paper"):
+                start = time.perf_counter()
+                env = pursuit.for_genome(env_name, g, phys=PhysicsConfig(dynamics=mode))
+                r = reference.evaluate(env, a.episodes, a.seed)
+                r.update(body=body, env=env_name, dynamics=mode, seconds=time.perf_counter() - start)
+                rows.append(r)
+                t = r["time_to_success_s_median"]
+                print(f"| {body} | {env_name} | {mode} | {r['success_rate']:.0%} | {r['fuel_used_kg_mean']:.2f} "
+                      f"| {r['tank_kg']:.2f} | {'-' if t is None else f'{t:.0f}'} |", flush=True)
+    if a.out:
+        a.out.parent.mkdir(parents=True, exist_ok=True)
+        atomic_write_text(a.out, json.dumps({"command": "python scripts/eval_reference.py --episodes "
+                                             f"{a.episodes} --seed {a.seed}", "rows": rows}, indent=1))
