@@ -241,3 +241,78 @@ class TaskConfig:
             raise ValueError(f"episode_steps must be a positive integer, got {self.episode_steps!r}")
         if self.start_velocity not in ("drift_free", "match"):
             raise ValueError(f"start_velocity must be 'drift_free' or 'match', got {self.start_velocity!r}")
+
+
+@dataclasses.dataclass(frozen=True)
+class PPOConfig:
+    """PPO for every member of a population (spacemod_mjx/ppo.py, docs/learning.md).
+
+    Paper Table 2 gives 800,000 steps, learning rate 1e-3, 10 epochs and batch
+    2048. We read "batch" as the transitions collected per update (the rollout
+    buffer, as in Stable-Baselines' n_steps), so num_envs x unroll_length =
+    64 x 32 = 2048, and split it into 4 minibatches of 512 for the 10 epochs.
+    64 envs per member keep the CPU's vector units busy without paying for a
+    larger batch than one update needs; 32 steps per unroll is a quarter of the
+    120-step episode, long enough for GAE to carry the success bonus back over
+    many steps and short enough for ~390 updates in 800k steps. The other
+    values are ours (the paper does not state them):
+
+    - discounting 0.99: a capture takes 40-100 steps; 0.99^60 = 0.55 keeps the
+      +100 bonus visible from the start of an episode.
+    - gae_lambda 0.95, clipping_epsilon 0.2: the usual PPO values.
+    - reward_scaling 0.01: returns of +-100 become +-1, a scale the 64-unit
+      value network with learning rate 1e-3 fits without huge gradients.
+    - entropy_cost 1e-3: a little exploration pressure; the shaping
+      (2e-3 per metre, ~100 over a whole approach) already guides the search.
+    - max_grad_norm 0.5: clips rare huge gradients from -150 boundary events.
+    """
+
+    total_steps: int = 800_000
+    """Environment steps per member (paper Table 2); rounded up to whole updates."""
+    num_envs: int = 64
+    """Parallel environments per member."""
+    unroll_length: int = 32
+    """Steps per environment per update."""
+    num_minibatches: int = 4
+    """Minibatches per epoch; each holds num_envs / num_minibatches whole unrolls."""
+    num_epochs: int = 10
+    learning_rate: float = 1e-3
+    discounting: float = 0.99
+    gae_lambda: float = 0.95
+    clipping_epsilon: float = 0.2
+    entropy_cost: float = 1e-3
+    vf_coefficient: float = 0.5
+    reward_scaling: float = 0.01
+    max_grad_norm: float = 0.5
+    hidden_sizes: tuple[int, ...] = (64, 64)
+    """Hidden layers of the policy and of the value network (tanh, orthogonal init)."""
+    init_noise_std: float = 0.6
+    """Initial std of the Gaussian before the tanh squashing; 1.0 would fire the
+    thrusters at random near full throttle and burn the tank while exploring."""
+    updates_per_chunk: int = 10
+    """Updates compiled into one call; progress is printed after each chunk."""
+
+    def __post_init__(self):
+        for name in ("total_steps", "num_envs", "unroll_length", "num_minibatches", "num_epochs",
+                     "updates_per_chunk"):
+            if not isinstance(getattr(self, name), int) or getattr(self, name) < 1:
+                raise ValueError(f"{name} must be a positive integer, got {getattr(self, name)!r}")
+        if self.num_envs % self.num_minibatches:
+            raise ValueError(f"num_envs ({self.num_envs}) must be divisible by num_minibatches "
+                             f"({self.num_minibatches})")
+        if not self.learning_rate > 0:
+            raise ValueError(f"learning_rate must be positive, got {self.learning_rate!r}")
+        if not (0 < self.discounting <= 1 and 0 <= self.gae_lambda <= 1):
+            raise ValueError("need 0 < discounting <= 1 and 0 <= gae_lambda <= 1")
+        if not self.hidden_sizes or any(not isinstance(h, int) or h < 1 for h in self.hidden_sizes):
+            raise ValueError(f"hidden_sizes must be positive integers, got {self.hidden_sizes!r}")
+        if not self.init_noise_std > 0:
+            raise ValueError(f"init_noise_std must be positive, got {self.init_noise_std!r}")
+
+    @property
+    def steps_per_update(self) -> int:
+        return self.num_envs * self.unroll_length
+
+    @property
+    def num_updates(self) -> int:
+        return -(-self.total_steps // self.steps_per_update)

@@ -1,0 +1,410 @@
+"""PPO for a whole population of morphologies in one compiled program.
+
+Each member of a population is one body with its own policy, value network,
+optimiser, observation normaliser and environments; nothing is shared (paper
+section 4.1: no weight inheritance). One update of one member is a pure
+function (:func:`_update`) built from brax.training pieces (``acting``,
+``agents.ppo.networks`` and ``losses``, ``gradients``,
+``acme.running_statistics``). A chunk of updates is a ``lax.scan`` of it, and
+``jax.vmap`` runs the chunk over the population axis together with the batched
+``mjx.Model``; the host loop in :func:`train` calls the compiled chunk and
+prints progress between calls. Brax's own ``ppo.train`` cannot be used: it does
+not vmap, and on jax >= 0.10 it calls the removed ``jax.device_put_replicated``.
+
+Shapes: P members, N = num_envs, T = unroll_length, K = updates per chunk.
+
+Isolation: every reduction is inside one member, so a member's numbers do not
+depend on the others. A member whose rollout or update produces NaN/inf is
+marked ``failed``: from then on its state is frozen (the update is masked with
+``where``) and its F is NaN; the others run on unchanged.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import functools
+import time
+from typing import Any, Callable, Sequence
+
+import flax.struct
+import jax
+import jax.numpy as jnp
+import numpy as np
+import optax
+from brax.envs.base import Env, State
+from brax.training import acting, gradients, types as btypes
+from brax.training.acme import running_statistics, specs
+from brax.training.agents.ppo import losses as ppo_losses
+from brax.training.agents.ppo import networks as ppo_networks
+
+from spacemod_mjx import mjcf, physics
+from spacemod_mjx.config import PPOConfig
+from spacemod_mjx.envs import pursuit
+
+RING = 100          # F is the mean return of the last RING finished episodes (paper section 3.2)
+STD_MIN = 1e-2      # normaliser floor: the observations are O(1) by design, so a smaller std is noise
+OBS_CLIP = 10.0     # normalised observations are clipped here, so a rare outlier cannot saturate tanh
+
+
+# -- networks -----------------------------------------------------------------
+
+def make_networks(cfg: PPOConfig, obs_size: int = pursuit.OBS_SIZE, action_size: int = 3):
+    """Brax PPO networks: tanh MLPs with orthogonal initialisation (paper Table 2)."""
+    ortho = jax.nn.initializers.orthogonal
+    return ppo_networks.make_ppo_networks(
+        obs_size, action_size,
+        preprocess_observations_fn=lambda obs, stats: running_statistics.normalize(obs, stats, OBS_CLIP),
+        policy_hidden_layer_sizes=tuple(cfg.hidden_sizes), value_hidden_layer_sizes=tuple(cfg.hidden_sizes),
+        activation=jnp.tanh, init_noise_std=cfg.init_noise_std,
+        policy_network_kernel_init_fn=ortho, policy_network_kernel_init_kwargs={"scale": 2 ** 0.5},
+        value_network_kernel_init_fn=ortho, value_network_kernel_init_kwargs={"scale": 2 ** 0.5},
+        # A small last layer starts the policy near zero thrust with the noise alone exploring.
+        mean_kernel_init_fn=ortho, mean_kernel_init_kwargs={"scale": 0.01},
+    )
+
+
+def init_params(key, nets, obs_size: int = pursuit.OBS_SIZE):
+    """(PPONetworkParams, normaliser state) of one fresh member."""
+    k_pi, k_v = jax.random.split(key)
+    params = ppo_losses.PPONetworkParams(policy=nets.policy_network.init(k_pi),
+                                         value=nets.value_network.init(k_v))
+    norm = running_statistics.init_state(specs.Array((obs_size,), jnp.dtype("float32")))
+    return params, norm
+
+
+def make_optimizer(cfg: PPOConfig):
+    return optax.chain(optax.clip_by_global_norm(cfg.max_grad_norm), optax.adam(cfg.learning_rate))
+
+
+# -- auto-reset ---------------------------------------------------------------
+
+class AutoReset(Env):
+    """Restarts an episode as soon as it ends, from a fresh keyed reset.
+
+    The reset key lives in ``state.info["reset_key"]`` and is split at every
+    step, so the sequence of episodes is a pure function of the first key.
+    ``info`` also carries what the learner needs about the step that just
+    ended an episode (the reset replaces ``obs`` and ``pipeline_state``, not
+    these): ``ended_return`` (the finished episode's undiscounted return),
+    ``ended_success``, ``ended_fuel`` and ``truncation`` (time limit).
+    """
+
+    def __init__(self, env: pursuit.PursuitEnv):
+        self.env = env
+
+    observation_size = property(lambda self: self.env.observation_size)
+    action_size = property(lambda self: self.env.action_size)
+    backend = property(lambda self: self.env.backend)
+
+    def _fresh(self, key) -> State:
+        k_reset, k_next = jax.random.split(key)
+        s = self.env.reset(k_reset)
+        zero = jnp.zeros((), jnp.float32)
+        return s.replace(info={**s.info, "reset_key": k_next, "episode_return": zero,
+                               "ended_return": zero, "ended_success": zero, "ended_fuel": zero})
+
+    def reset(self, rng) -> State:
+        return self._fresh(rng)
+
+    def step(self, state: State, action) -> State:
+        s = self.env.step(state, action)
+        ret = state.info["episode_return"] + s.reward
+        k_now, k_next = jax.random.split(state.info["reset_key"])
+        fresh = self._fresh(k_now)
+        done = s.done > 0
+        pick = lambda a, b: jax.tree_util.tree_map(lambda x, y: jnp.where(done, x, y), a, b)
+        info = {**s.info, "reset_key": k_next, "episode_return": jnp.where(done, 0.0, ret),
+                "ended_return": ret, "ended_success": s.metrics["success"], "ended_fuel": s.metrics["fuel_used"]}
+        return s.replace(pipeline_state=pick(fresh.pipeline_state, s.pipeline_state),
+                         obs=jnp.where(done, fresh.obs, s.obs), info=info)
+
+
+EXTRA_FIELDS = ("truncation", "ended_return", "ended_success", "ended_fuel")
+
+
+class _Batched(Env):
+    """N copies of an env as one (what ``acting.generate_unroll`` steps)."""
+
+    def __init__(self, env: Env):
+        self.env = env
+
+    observation_size = property(lambda self: self.env.observation_size)
+    action_size = property(lambda self: self.env.action_size)
+    backend = property(lambda self: self.env.backend)
+
+    def reset(self, rng):
+        return jax.vmap(self.env.reset)(rng)
+
+    def step(self, state, action):
+        return jax.vmap(self.env.step)(state, action)
+
+
+# -- training state -----------------------------------------------------------
+
+@flax.struct.dataclass
+class Member:
+    """The whole training state of one member (leading axis P when batched).
+
+    ring: [RING] returns of the last finished episodes, written at ring_head;
+    ring_count: how many were ever written (F uses min(ring_count, RING)).
+    """
+
+    key: jax.Array
+    params: Any
+    opt_state: Any
+    normalizer: Any
+    env_state: State         # [N]
+    ring: jax.Array
+    ring_head: jax.Array
+    ring_count: jax.Array
+    failed: jax.Array        # bool
+    env_steps: jax.Array     # int32
+
+
+@flax.struct.dataclass
+class Curve:
+    """One point of the learning curve per update (NaN where no episode ended)."""
+
+    mean_return: jax.Array
+    success_rate: jax.Array
+    fuel_used: jax.Array
+    episodes: jax.Array
+    F: jax.Array
+    loss: jax.Array
+
+
+def fitness(m: Member):
+    """F: mean return of the last RING finished episodes; NaN if failed or none finished. [] or [P]."""
+    filled = jnp.arange(RING) < m.ring_count[..., None]
+    n = jnp.sum(filled, -1)
+    mean = jnp.sum(jnp.where(filled, m.ring, 0.0), -1) / jnp.maximum(n, 1)
+    return jnp.where(m.failed | (n == 0), jnp.nan, mean)
+
+
+def _push_ring(ring, head, count, values, mask):
+    """Append values[mask] (in order) to the ring; only the last RING of them can survive."""
+    mask = mask.reshape(-1)
+    values = values.reshape(-1)
+    rank = jnp.cumsum(mask) - 1                      # position among this batch's finished episodes
+    n = jnp.sum(mask)
+    keep = mask & (rank >= n - RING)                 # older ones would be overwritten anyway
+    idx = jnp.where(keep, (head + rank) % RING, RING)   # RING is out of range: dropped
+    ring = ring.at[idx].set(values, mode="drop")
+    return ring, (head + n) % RING, count + n
+
+
+def _finite(tree) -> jax.Array:
+    leaves = [jnp.all(jnp.isfinite(x)) for x in jax.tree_util.tree_leaves(tree)
+              if jnp.issubdtype(jnp.asarray(x).dtype, jnp.inexact)]
+    return jnp.all(jnp.stack(leaves)) if leaves else jnp.array(True)
+
+
+# -- one member ----------------------------------------------------------------
+
+def _member_fns(env: pursuit.PursuitEnv, cfg: PPOConfig):
+    """(init(key, model, body) -> Member, update(Member, model, body) -> (Member, Curve)) for one member."""
+    nets = make_networks(cfg, env.observation_size, env.action_size)
+    make_policy = ppo_networks.make_inference_fn(nets)
+    optimizer = make_optimizer(cfg)
+    loss_fn = functools.partial(
+        ppo_losses.compute_ppo_loss, ppo_network=nets, entropy_cost=cfg.entropy_cost,
+        discounting=cfg.discounting, reward_scaling=cfg.reward_scaling, gae_lambda=cfg.gae_lambda,
+        clipping_epsilon=cfg.clipping_epsilon, vf_coefficient=cfg.vf_coefficient, normalize_advantage=True)
+    step_fn = gradients.gradient_update_fn(loss_fn, optimizer, pmap_axis_name=None, has_aux=True)
+
+    def envs_for(model, body):
+        return _Batched(AutoReset(env.with_morphology(model, body)))
+
+    def init(key, model, body) -> Member:
+        k_net, k_env, k_loop = jax.random.split(key, 3)
+        params, norm = init_params(k_net, nets, env.observation_size)
+        env_state = envs_for(model, body).reset(jax.random.split(k_env, cfg.num_envs))
+        return Member(key=k_loop, params=params, opt_state=optimizer.init(params), normalizer=norm,
+                      env_state=env_state, ring=jnp.zeros(RING, jnp.float32),
+                      ring_head=jnp.zeros((), jnp.int32), ring_count=jnp.zeros((), jnp.int32),
+                      failed=jnp.zeros((), bool), env_steps=jnp.zeros((), jnp.int32))
+
+    def sgd_step(carry, minibatch):
+        params, opt_state, norm, key = carry
+        key, k_loss = jax.random.split(key)
+        (loss, _), params, opt_state = step_fn(params, norm, minibatch, k_loss, optimizer_state=opt_state)
+        return (params, opt_state, norm, key), loss
+
+    def epoch(carry, key):
+        params, opt_state, norm, data = carry
+        k_perm, k_sgd = jax.random.split(key)
+        # Minibatches of whole unrolls (GAE runs along time inside the loss): shuffle the env axis.
+        shuffled = jax.tree_util.tree_map(lambda x: jax.random.permutation(k_perm, x, axis=0), data)
+        mbs = jax.tree_util.tree_map(
+            lambda x: x.reshape((cfg.num_minibatches, -1) + x.shape[1:]), shuffled)
+        (params, opt_state, _, _), losses = jax.lax.scan(sgd_step, (params, opt_state, norm, k_sgd), mbs)
+        return (params, opt_state, norm, data), losses
+
+    def update(m: Member, model, body):
+        envs = envs_for(model, body)
+        key, k_roll, k_sgd = jax.random.split(m.key, 3)
+        policy = make_policy((m.normalizer, m.params.policy))
+        env_state, data = acting.generate_unroll(envs, m.env_state, policy, k_roll, cfg.unroll_length,
+                                                 extra_fields=EXTRA_FIELDS)        # leaves [T, N, ...]
+        ok = _finite((data.observation, data.reward, data.next_observation))
+        norm = running_statistics.update(m.normalizer, data.observation, std_min_value=STD_MIN)
+        batch = jax.tree_util.tree_map(lambda x: jnp.swapaxes(x, 0, 1), data)     # [N, T, ...]
+        (params, opt_state, _, _), losses = jax.lax.scan(
+            epoch, (m.params, m.opt_state, norm, batch), jax.random.split(k_sgd, cfg.num_epochs))
+        ok = ok & _finite((params, norm.mean, norm.std)) & ~m.failed
+        # Finished episodes of this update, in time order.
+        ended = (1.0 - data.discount) > 0                                          # [T, N]
+        ex = data.extras["state_extras"]
+        ring, head, count = _push_ring(m.ring, m.ring_head, m.ring_count, ex["ended_return"], ended)
+        new = Member(key=key, params=params, opt_state=opt_state, normalizer=norm, env_state=env_state,
+                     ring=ring, ring_head=head, ring_count=count, failed=~ok,
+                     env_steps=m.env_steps + cfg.steps_per_update)
+        # A failed member keeps its last good state (only `failed` changes), so
+        # no NaN ever reaches its parameters, and its outputs are masked below.
+        out = jax.tree_util.tree_map(lambda a, b: jnp.where(ok, a, b), new, m.replace(failed=jnp.ones((), bool)))
+        n = jnp.sum(ended)
+        mean_of = lambda x: jnp.where(ok & (n > 0), jnp.sum(jnp.where(ended, x, 0.0)) / jnp.maximum(n, 1), jnp.nan)
+        curve = Curve(mean_return=mean_of(ex["ended_return"]), success_rate=mean_of(ex["ended_success"]),
+                      fuel_used=mean_of(ex["ended_fuel"]), episodes=jnp.where(ok, n, 0),
+                      F=fitness(out), loss=jnp.where(ok, jnp.mean(losses), jnp.nan))
+        return out, curve
+
+    return init, update, nets
+
+
+# -- the population ------------------------------------------------------------
+
+@dataclasses.dataclass(frozen=True)
+class Population:
+    """Compiled init and chunk functions for P members of one env and config.
+
+    init(keys [P, 2], models, bodies) -> Member[P]
+    chunk(members, models, bodies) -> (Member[P], Curve[P, updates_per_chunk])
+    """
+
+    init: Callable
+    chunk: Callable
+    networks: Any
+
+
+def population(env: pursuit.PursuitEnv, in_axes, cfg: PPOConfig, updates: int | None = None) -> Population:
+    """Build the jitted, population-vmapped functions. ``env`` is any member's env
+    (its model and body are swapped inside the vmap); ``in_axes`` the batched
+    model's, from :func:`mjcf.batch_models`; bodies are batched on axis 0."""
+    init_one, update_one, nets = _member_fns(env, cfg)
+    k = updates or cfg.updates_per_chunk
+
+    def chunk_one(m, model, body):
+        def body_fn(m, _):
+            return update_one(m, model, body)
+        return jax.lax.scan(body_fn, m, None, length=k)
+
+    init = jax.jit(jax.vmap(init_one, in_axes=(0, in_axes, 0)))
+    chunk = jax.jit(jax.vmap(chunk_one, in_axes=(0, in_axes, 0)), donate_argnums=(0,))
+    return Population(init=init, chunk=chunk, networks=nets)
+
+
+def member_keys(seed: int, p: int):
+    """Independent keys [P, 2] of the members: member i's key depends on (seed, i) only,
+    so a member trained alone with keys[i:i+1] sees the same randomness."""
+    base = jax.random.PRNGKey(seed)
+    return jnp.stack([jax.random.fold_in(base, i) for i in range(p)])
+
+
+def population_setup(genomes: Sequence, env_name: str, task, phys, morph):
+    """Host helper: (env of member 0, batched models, in_axes, bodies [P]) for a list of genomes."""
+    models, in_axes = mjcf.batch_models(list(genomes), morph, phys)
+    bodies = jax.tree_util.tree_map(lambda *x: jnp.stack(x), *[
+        physics.body_from_genome(jax.tree_util.tree_map(jnp.asarray, g), morph, phys) for g in genomes])
+    env = pursuit.make(env_name, mjcf.model_slice(models, in_axes, 0),
+                       jax.tree_util.tree_map(lambda x: x[0], bodies), task, phys)
+    return env, models, in_axes, bodies
+
+
+def population_slice(models, in_axes, bodies, idx: Sequence[int]):
+    """The members ``idx`` of a batched population, still batched (same in_axes)."""
+    idx = jnp.asarray(list(idx))
+    take = lambda ax, x: x if ax is None else jnp.take(x, idx, axis=ax)
+    return (jax.tree_util.tree_map(take, in_axes, models, is_leaf=lambda x: x is None),
+            jax.tree_util.tree_map(lambda x: x[idx], bodies))
+
+
+def shard_population(tree, in_axes=None, mesh=None):
+    """Put the population axis (axis 0, or ``in_axes`` per leaf) on a 1-D device mesh;
+    other leaves are replicated. P must be a multiple of the device count."""
+    from jax.sharding import Mesh, NamedSharding, PartitionSpec as PS
+
+    mesh = mesh or Mesh(np.array(jax.devices()), ("pop",))
+    def put(x, ax=0):
+        if ax is None or not hasattr(x, "shape"):
+            return jax.device_put(x, NamedSharding(mesh, PS()))
+        spec = [None] * x.ndim
+        spec[ax] = "pop"
+        return jax.device_put(x, NamedSharding(mesh, PS(*spec)))
+    if in_axes is None:
+        return jax.tree_util.tree_map(put, tree)
+    return jax.tree_util.tree_map(lambda ax, x: put(x, ax), in_axes, tree, is_leaf=lambda x: x is None)
+
+
+@dataclasses.dataclass
+class Result:
+    """Host results of :func:`train`: members (Member[P], on the device),
+    curves (dict of [P, updates] numpy arrays), F [P], failed [P], wall seconds."""
+
+    members: Member
+    curves: dict
+    F: np.ndarray
+    failed: np.ndarray
+    wall: float
+
+
+def train(key_seed: int, genomes: Sequence, env_name: str, cfg: PPOConfig, task, phys, morph,
+          log: Callable[[str], None] | None = print, shard: bool = False, bodies_override=None) -> Result:
+    """Train one policy per genome, all at once; print one progress line per chunk.
+
+    ``bodies_override`` replaces the bodies (tests use it to force a NaN member).
+    """
+    env, models, in_axes, bodies = population_setup(genomes, env_name, task, phys, morph)
+    if bodies_override is not None:
+        bodies = bodies_override
+    p = len(genomes)
+    keys = member_keys(key_seed, p)
+    if shard and jax.device_count() > 1 and p % jax.device_count() == 0:
+        keys, bodies = shard_population(keys), shard_population(bodies)
+        models = shard_population(models, in_axes)
+    total = cfg.num_updates
+    chunk = min(cfg.updates_per_chunk, total)
+    pop = population(env, in_axes, cfg, chunk)
+    tail = total % chunk
+    pop_tail = population(env, in_axes, cfg, tail) if tail else None
+    start = time.perf_counter()
+    members = pop.init(keys, models, bodies)
+    curves, done = [], 0
+    while done < total:
+        fn = pop.chunk if total - done >= chunk else pop_tail.chunk
+        t0 = time.perf_counter()
+        members, c = fn(members, models, bodies)
+        c = jax.tree_util.tree_map(np.asarray, c)
+        curves.append(c)
+        done += c.loss.shape[1]
+        if log:
+            dt = time.perf_counter() - t0
+            sps = p * c.loss.shape[1] * cfg.steps_per_update / dt
+            with np.errstate(all="ignore"):
+                ret = np.nanmean(c.mean_return[:, -1]) if np.isfinite(c.mean_return[:, -1]).any() else np.nan
+                suc = np.nanmean(c.success_rate[:, -1]) if np.isfinite(c.success_rate[:, -1]).any() else np.nan
+            failed = int(np.asarray(members.failed).sum())
+            log(f"update {done}/{total}  steps/member {done * cfg.steps_per_update}  {sps:,.0f} steps/s  "
+                f"return {ret:.1f}  success {suc:.2f}  F {np.nanmean(c.F[:, -1]) if np.isfinite(c.F[:, -1]).any() else float('nan'):.1f}"
+                f"  failed {failed}/{p}")
+    joined = {f.name: np.concatenate([getattr(c, f.name) for c in curves], axis=1)
+              for f in dataclasses.fields(Curve)}
+    F = np.asarray(fitness(members))
+    return Result(members=members, curves=joined, F=F, failed=np.asarray(members.failed),
+                  wall=time.perf_counter() - start)
+
+
+def deterministic_policy(nets, normalizer, policy_params) -> Callable:
+    """act(obs [..., OBS_SIZE]) -> action [..., 3]: the mode of the squashed Gaussian."""
+    policy = ppo_networks.make_inference_fn(nets)((normalizer, policy_params), deterministic=True)
+    return lambda obs: policy(obs, None)[0]
