@@ -23,6 +23,7 @@ import tyro
 from spacemod_mjx.config import GenomeConfig, MorphologyConfig, PhysicsConfig, TaskConfig
 
 USER_ERROR = 2
+MAX_SIMULATED_TIME = 32_768.0   # s; see orbit.phase
 
 
 class UserError(Exception):
@@ -118,6 +119,10 @@ class Simulate:
 
         if self.steps < 1:
             raise UserError(f"--steps must be at least 1, got {self.steps}")
+        horizon = self.steps * self.physics.control_interval
+        if horizon > MAX_SIMULATED_TIME:
+            raise UserError(f"--steps {self.steps} simulates {horizon:g} s; at most {MAX_SIMULATED_TIME:g} s "
+                            f"are supported (the reference-orbit phase is exact in float32 up to there)")
         if self.policy not in ("zero", "random"):
             if Path(self.policy).exists():
                 raise UserError(f"--policy {self.policy}: loading trained policies needs `spacemod train`, "
