@@ -316,3 +316,28 @@ class PPOConfig:
     @property
     def num_updates(self) -> int:
         return -(-self.total_steps // self.steps_per_update)
+
+
+@dataclasses.dataclass(frozen=True)
+class FitnessConfig:
+    """MA = w1 f_s - w2 f_c - w3 f_m + w4 F (paper eq. 15, with the signs written out).
+
+    The paper calls every weight positive yet lower cost and a body closer to
+    its centre of mass are better, so the minus signs are explicit here. The
+    paper gives no values; ours put the three morphology terms on the scale of
+    the reward: F runs from about -150 (out of bounds) to over +100 (success),
+    and a body's terms then move MA by a few tens, enough to rank bodies that
+    learn equally well without outweighing whether they learn at all.
+    """
+
+    w_symmetry: float = 50.0
+    """w1: full mirror symmetry (f_s = 1) is worth half a success bonus."""
+
+    w_centrality: float = 50.0
+    """w2: typical f_c is 0.3-0.6, so -15 to -30."""
+
+    w_cost: float = 1.0
+    """w3: typical f_m is 10-30 with the default module costs."""
+
+    w_reward: float = 1.0
+    """w4: F, the mean return of the last 100 training episodes."""
