@@ -1,0 +1,414 @@
+"""``spacemod evolve``: the outer loop as an application with a run directory.
+
+RUN/
+  config.json          the resolved configuration and versions
+  generations.jsonl    one record per evaluated individual
+  checkpoints/         gen_NNNN.npz, one per generation, written atomically
+  best/                genome.json and robot.xml of the best individual so far
+  plots/fitness.png    best and mean fitness per generation (paper Fig. 7)
+
+A generation's randomness is ``fold_in(PRNGKey(seed), generation)``, so a
+resumed run replays exactly what an uninterrupted one would have done. The
+records file is rewritten (atomically) before the checkpoint of the same
+generation; on resume, records newer than the newest readable checkpoint are
+dropped and redone, so nothing is lost or duplicated.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import functools
+import json
+import time
+import zipfile
+from pathlib import Path
+from typing import Callable, Sequence
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+from spacemod_mjx import __version__, canonical, fitness, morphology, outer_loop
+from spacemod_mjx import genome as G
+from spacemod_mjx import genome_json
+from spacemod_mjx.config import (FitnessConfig, GenomeConfig, MorphologyConfig, OperatorConfig,
+                                 PhysicsConfig, TaskConfig)
+from spacemod_mjx.io import atomic_write, atomic_write_text
+
+RUN_FORMAT = "spacemod-run/1"
+
+
+class RunError(ValueError):
+    """A run directory that cannot be used as asked. One line."""
+
+
+@dataclasses.dataclass(frozen=True)
+class EvolveConfig:
+    """The outer loop (paper Table 2) and what it trains with."""
+
+    algo: str = "ega"
+    env: str = "meenv"
+    population: int = 16
+    """P in Table 2."""
+    children: int = 16
+    """G, tournament groups per generation in Table 2: children per generation."""
+    generations: int = 50
+    n_init: int = 8
+    """Modules per initial random genome. Not in the paper; 8 is mid-way
+    between the smallest valid bodies and the 16-slot bound."""
+    group: int = 4
+    """Members per tournament (paper section 3)."""
+    seed: int = 0
+    dedupe: bool = False
+    """Reuse the scores of a design seen before (same canonical hash) instead of
+    retraining it. Off in the paper preset for fidelity: the paper retrains
+    duplicates, whose F then varies with the training seed."""
+    genome: GenomeConfig = GenomeConfig()
+    operators: OperatorConfig = OperatorConfig()
+    morphology: MorphologyConfig = MorphologyConfig()
+    physics: PhysicsConfig = PhysicsConfig()
+    task: TaskConfig = TaskConfig()
+    fitness: FitnessConfig = FitnessConfig()
+
+    def __post_init__(self):
+        if self.algo not in outer_loop.ALGORITHMS:
+            raise ValueError(f"algo must be one of {', '.join(outer_loop.ALGORITHMS)}, got {self.algo!r}")
+        if self.env not in ("feenv", "meenv"):
+            raise ValueError(f"env must be feenv or meenv, got {self.env!r}")
+        if self.population < self.group:
+            raise ValueError(f"population ({self.population}) must be at least the tournament group ({self.group})")
+        if self.children < 1 or self.generations < 0:
+            raise ValueError("children must be >= 1 and generations >= 0")
+        if not 2 <= self.n_init <= self.genome.max_modules:
+            raise ValueError(f"n_init must be in 2..{self.genome.max_modules}, got {self.n_init}")
+
+
+@dataclasses.dataclass
+class Evaluation:
+    """Per-individual results of the inner loop (host arrays [N])."""
+
+    F: np.ndarray
+    success_rate: np.ndarray
+    fuel_used: np.ndarray
+    train_seconds: np.ndarray
+
+
+Evaluator = Callable[[int, Sequence[G.Genome]], Evaluation]
+"""(seed, genomes) -> Evaluation. The seed is distinct per generation."""
+
+
+# ----------------------------------------------------------------------------
+# State on the host
+# ----------------------------------------------------------------------------
+
+@dataclasses.dataclass
+class State:
+    generation: int                 # last completed generation
+    next_id: int
+    ids: np.ndarray                 # int [P]
+    population: G.Genome            # numpy leaves [P, M]
+    scores: outer_loop.Scores       # numpy leaves
+    records: list
+
+
+def _stack(genomes: Sequence[G.Genome]) -> G.Genome:
+    return jax.tree_util.tree_map(lambda *x: np.stack([np.asarray(v) for v in x]), *genomes)
+
+
+def _unstack(pop: G.Genome) -> list[G.Genome]:
+    n = np.asarray(pop.types).shape[0]
+    return [jax.tree_util.tree_map(lambda x: np.asarray(x)[i], pop) for i in range(n)]
+
+
+@functools.lru_cache(maxsize=None)
+def _metrics_fn(morph: MorphologyConfig):
+    return jax.jit(jax.vmap(lambda g: morphology.metrics(g, morph)))
+
+
+def _score(genomes: Sequence[G.Genome], ev: Evaluation, cfg: EvolveConfig):
+    """MA and the NSGA-II objectives for evaluated genomes (host arrays)."""
+    m = _metrics_fn(cfg.morphology)(_stack(genomes))
+    F = jnp.asarray(ev.F, jnp.float32)
+    ma = fitness.assessment(m.f_s, m.f_c, m.f_m, F, cfg.fitness)
+    obj = fitness.objectives(m.f_s, m.f_c, m.f_m, F)
+    return outer_loop.Scores(np.asarray(ma), np.asarray(obj)), m
+
+
+def _evaluate(genomes, seed: int, evaluator: Evaluator, cfg: EvolveConfig, cache: dict) -> Evaluation:
+    """Run the inner loop, reusing cached designs when ``dedupe`` is on."""
+    if not cfg.dedupe:
+        return evaluator(seed, genomes)
+    keys = [canonical.canonical_hash(g) for g in genomes]
+    todo = [i for i, k in enumerate(keys) if k not in cache]
+    if todo:
+        fresh = evaluator(seed, [genomes[i] for i in todo])
+        for j, i in enumerate(todo):
+            cache[keys[i]] = tuple(float(getattr(fresh, f.name)[j]) for f in dataclasses.fields(Evaluation))
+    rows = np.array([cache[k] for k in keys], dtype=np.float64).reshape(len(keys), -1)
+    return Evaluation(*(rows[:, c] for c in range(rows.shape[1])))
+
+
+def _cache_from(records: list[dict]) -> dict:
+    """The de-duplication cache as it stood after these records (for resume)."""
+    cache = {}
+    nan = lambda x: np.nan if x is None else x
+    for r in records:
+        key = canonical.canonical_hash(genome_json.from_json(r["genome"]))
+        cache.setdefault(key, (nan(r["F"]), nan(r["success_rate"]), nan(r["fuel_used"]), r["train_seconds"]))
+    return cache
+
+
+def standin_evaluator(seed: int, genomes: Sequence[G.Genome]) -> Evaluation:
+    """A cheap inner loop for checking the outer loop without training: F rewards
+    thrusters (up to six) and thrust along distinct signed axes, plus a little
+    seed-dependent noise, as a trained F would have."""
+    m = _metrics_fn(MorphologyConfig())(_stack(genomes))
+    axes = np.asarray(jnp.sum((m.q_plus > 0).astype(jnp.float32) + (m.q_minus > 0).astype(jnp.float32), -1))
+    thrusters = np.minimum(np.asarray(m.counts[:, G.PROPULSION]), 6)
+    noise = np.random.default_rng(seed).normal(0.0, 2.0, len(genomes))
+    F = 15.0 * thrusters + 20.0 * axes - 100.0 + noise
+    return Evaluation(F=F, success_rate=np.clip(axes / 6.0, 0, 1), fuel_used=0.1 * thrusters,
+                      train_seconds=np.zeros(len(genomes)))
+
+
+def _records(generation, ids, parents, genomes, scores, metrics, ev: Evaluation) -> list[dict]:
+    out = []
+    for i, g in enumerate(genomes):
+        f = float(scores.fitness[i])
+        out.append({
+            "generation": generation, "id": int(ids[i]),
+            "parents": [int(p) for p in parents[i] if p >= 0],
+            "genome": genome_json.to_json(g),
+            "fitness": f if np.isfinite(f) else None,
+            "f_s": float(metrics.f_s[i]), "f_c": float(metrics.f_c[i]), "f_m": float(metrics.f_m[i]),
+            "F": float(ev.F[i]) if np.isfinite(ev.F[i]) else None,
+            "success_rate": float(ev.success_rate[i]) if np.isfinite(ev.success_rate[i]) else None,
+            "fuel_used": float(ev.fuel_used[i]) if np.isfinite(ev.fuel_used[i]) else None,
+            "train_seconds": float(ev.train_seconds[i]),
+        })
+    return out
+
+
+# ----------------------------------------------------------------------------
+# The run directory
+# ----------------------------------------------------------------------------
+
+def resolved_config(cfg: EvolveConfig) -> dict:
+    return {"format": RUN_FORMAT, "spacemod_mjx": __version__, "jax": jax.__version__,
+            "config": dataclasses.asdict(cfg)}
+
+
+def _write_records(run: Path, records: list[dict]) -> None:
+    text = "".join(json.dumps(r, sort_keys=True) + "\n" for r in records)
+    atomic_write_text(run / "generations.jsonl", text)
+
+
+def _write_checkpoint(run: Path, state: State, cfg: EvolveConfig) -> None:
+    arrays = {f"pop_{k}": np.asarray(getattr(state.population, k)) for k in ("types", "parent", "face", "live")}
+    arrays.update(ids=state.ids, fitness=state.scores.fitness, objectives=state.scores.objectives,
+                  generation=np.int64(state.generation), next_id=np.int64(state.next_id),
+                  config=np.frombuffer(json.dumps(resolved_config(cfg), sort_keys=True).encode(), np.uint8))
+    path = run / "checkpoints" / f"gen_{state.generation:04d}.npz"
+    atomic_write(path, lambda tmp: np.savez(open(tmp, "wb"), **arrays))
+
+
+def _read_checkpoint(path: Path, records: list[dict]) -> State:
+    with np.load(path) as z:
+        pop = G.Genome(*(z[f"pop_{k}"] for k in ("types", "parent", "face", "live")))
+        generation = int(z["generation"])
+        state = State(generation=generation, next_id=int(z["next_id"]), ids=z["ids"].copy(), population=pop,
+                      scores=outer_loop.Scores(z["fitness"].copy(), z["objectives"].copy()),
+                      records=[r for r in records if r["generation"] <= generation])
+    return state
+
+
+def _load_latest(run: Path, warn: Callable[[str], None]) -> State | None:
+    records = []
+    path = run / "generations.jsonl"
+    if path.exists():
+        for n, line in enumerate(path.read_text().splitlines(), start=1):
+            try:
+                records.append(json.loads(line))
+            except json.JSONDecodeError:
+                raise RunError(f"{path}:{n}: corrupted record (not JSON)") from None
+    for ckpt in sorted((run / "checkpoints").glob("gen_*.npz"), reverse=True):
+        try:
+            return _read_checkpoint(ckpt, records)
+        except (OSError, KeyError, ValueError, zipfile.BadZipFile, EOFError) as e:
+            warn(f"warning: checkpoint {ckpt.name} is unreadable ({type(e).__name__}); using the previous one")
+    return None
+
+
+def _check_resumable(run: Path, cfg: EvolveConfig) -> None:
+    path = run / "config.json"
+    if not path.exists():
+        raise RunError(f"{run}: not a run directory (no config.json)")
+    try:
+        saved = json.loads(path.read_text())
+    except json.JSONDecodeError:
+        raise RunError(f"{path}: corrupted (not JSON)") from None
+    if saved.get("format") != RUN_FORMAT:
+        raise RunError(f"{run}: made by another version of spacemod (format {saved.get('format')!r}, "
+                       f"expected {RUN_FORMAT!r})")
+    want = json.loads(json.dumps(dataclasses.asdict(cfg)))
+    have = saved.get("config", {})
+    diff = _first_difference(have, want)
+    if diff:
+        raise RunError(f"{run}: was made with a different config ({diff}); resume with the same flags")
+
+
+def _first_difference(a, b, path="") -> str | None:
+    if isinstance(a, dict) and isinstance(b, dict):
+        for k in sorted(set(a) | set(b)):
+            d = _first_difference(a.get(k), b.get(k), f"{path}.{k}" if path else k)
+            if d:
+                return d
+        return None
+    return None if a == b else f"{path}: {a!r} there, {b!r} now"
+
+
+def _write_best(run: Path, state: State, cfg: EvolveConfig) -> None:
+    from spacemod_mjx import mjcf
+
+    best = int(np.argmax(np.where(np.isfinite(state.scores.fitness), state.scores.fitness, -np.inf)))
+    g = _unstack(state.population)[best]
+    (run / "best").mkdir(exist_ok=True)
+    genome_json.save(run / "best" / "genome.json", g, name=f"id-{int(state.ids[best])}")
+    atomic_write_text(run / "best" / "robot.xml", mjcf.standalone_xml(g, cfg.morphology, cfg.physics,
+                                                                       name=f"best-id-{int(state.ids[best])}"))
+
+
+def plot_fitness(run: Path, records: list[dict], population_history: list[tuple[int, np.ndarray]]) -> None:
+    """Best and mean fitness of the population per generation (paper Fig. 7)."""
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    gens = [g for g, _ in population_history]
+    best = [np.max(f[np.isfinite(f)]) if np.isfinite(f).any() else np.nan for _, f in population_history]
+    mean = [np.mean(f[np.isfinite(f)]) if np.isfinite(f).any() else np.nan for _, f in population_history]
+    fig, ax = plt.subplots(figsize=(6, 3.5), dpi=120)
+    ax.plot(gens, best, label="best", color="tab:red")
+    ax.plot(gens, mean, label="mean", color="tab:blue")
+    ax.set_xlabel("generation")
+    ax.set_ylabel("fitness (MA)")
+    ax.legend()
+    ax.grid(alpha=0.3)
+    fig.tight_layout()
+    (run / "plots").mkdir(exist_ok=True)
+    atomic_write(run / "plots" / "fitness.png", lambda tmp: fig.savefig(tmp, format="png"))
+    plt.close(fig)
+
+
+def _population_history(records: list[dict], cfg: EvolveConfig) -> list[tuple[int, np.ndarray]]:
+    """Replay replacement from the records: the population's fitnesses after each generation."""
+    by_gen: dict[int, list[dict]] = {}
+    for r in records:
+        by_gen.setdefault(r["generation"], []).append(r)
+    history, pool = [], []
+    for g in sorted(by_gen):
+        pool = pool + by_gen[g]
+        f = np.array([r["fitness"] if r["fitness"] is not None else -np.inf for r in pool])
+        if g > 0 and cfg.algo != "nsga2":
+            pool = [pool[i] for i in np.argsort(-f, kind="stable")[:cfg.population]]
+            f = np.array([r["fitness"] if r["fitness"] is not None else -np.inf for r in pool])
+        history.append((g, f))
+    return history
+
+
+# ----------------------------------------------------------------------------
+# The loop
+# ----------------------------------------------------------------------------
+
+@functools.lru_cache(maxsize=None)
+def _propose_fn(cfg: EvolveConfig):
+    return jax.jit(lambda key, pop, scores: outer_loop.propose(
+        key, cfg.algo, pop, scores, cfg.children, cfg.n_init, cfg.genome, cfg.operators, cfg.group))
+
+
+@functools.lru_cache(maxsize=None)
+def _replace_fn(cfg: EvolveConfig):
+    return jax.jit(lambda pop, scores, kids, kid_scores: outer_loop.replace(cfg.algo, pop, scores, kids, kid_scores))
+
+
+@functools.lru_cache(maxsize=None)
+def _initial_fn(size: int, n_init: int, genome: GenomeConfig):
+    return jax.jit(lambda k: outer_loop.initial_population(k, size, n_init, genome))
+
+
+def generation_key(seed: int, generation: int):
+    return jax.random.fold_in(jax.random.PRNGKey(seed), generation)
+
+
+def run(cfg: EvolveConfig, out, evaluator: Evaluator, resume: bool = False,
+        log: Callable[[str], None] = print) -> State:
+    """Run (or resume) an evolution into directory ``out``; returns the final state."""
+    out = Path(out)
+    if resume:
+        _check_resumable(out, cfg)
+        for stale in out.rglob(".*.tmp"):   # left by a kill during an atomic write
+            stale.unlink()
+        state = _load_latest(out, log)
+    else:
+        if out.exists() and any(out.iterdir()):
+            raise RunError(f"{out}: already exists and is not empty; pass --resume to continue it")
+        out.mkdir(parents=True, exist_ok=True)
+        (out / "checkpoints").mkdir(exist_ok=True)
+        atomic_write_text(out / "config.json", json.dumps(resolved_config(cfg), indent=1, sort_keys=True))
+        state = None
+    (out / "checkpoints").mkdir(exist_ok=True)
+    cache = _cache_from(state.records) if (state is not None and cfg.dedupe) else {}
+    started = time.perf_counter()
+
+    if state is None:
+        key = generation_key(cfg.seed, 0)
+        pop, ok = _initial_fn(cfg.population, cfg.n_init, cfg.genome)(key)
+        if not bool(np.all(np.asarray(ok))):
+            raise RunError("could not draw a valid initial population")
+        genomes = _unstack(jax.tree_util.tree_map(np.asarray, pop))
+        ev = _evaluate(genomes, cfg.seed * 1_000_003, evaluator, cfg, cache)
+        scores, metrics = _score(genomes, ev, cfg)
+        ids = np.arange(cfg.population)
+        records = _records(0, ids, np.full((cfg.population, 2), -1), genomes, scores, metrics, ev)
+        state = State(0, cfg.population, ids, _stack(genomes), scores, records)
+        _commit(out, state, cfg, log, started)
+
+    propose, replace = _propose_fn(cfg), _replace_fn(cfg)
+    while state.generation < cfg.generations:
+        g = state.generation + 1
+        key = generation_key(cfg.seed, g)
+        pop = jax.tree_util.tree_map(jnp.asarray, state.population)
+        scores = jax.tree_util.tree_map(jnp.asarray, state.scores)
+        kids, parents, ok, _ = propose(key, pop, scores)
+        if not bool(np.all(np.asarray(ok))):
+            raise RunError(f"generation {g}: breeding found no valid child within "
+                           f"{cfg.operators.max_attempts} attempts")
+        kid_genomes = _unstack(jax.tree_util.tree_map(np.asarray, kids))
+        ev = _evaluate(kid_genomes, cfg.seed * 1_000_003 + g, evaluator, cfg, cache)
+        kid_scores, metrics = _score(kid_genomes, ev, cfg)
+        kid_ids = state.next_id + np.arange(cfg.children)
+        parent_ids = np.where(np.asarray(parents) >= 0, state.ids[np.clip(np.asarray(parents), 0, None)], -1)
+        new_pop, new_scores, kept = replace(pop, scores, kids, jax.tree_util.tree_map(jnp.asarray, kid_scores))
+        pool_ids = np.concatenate([state.ids, kid_ids])
+        state = State(
+            generation=g, next_id=state.next_id + cfg.children, ids=pool_ids[np.asarray(kept)],
+            population=jax.tree_util.tree_map(np.asarray, new_pop),
+            scores=jax.tree_util.tree_map(np.asarray, new_scores),
+            records=state.records + _records(g, kid_ids, parent_ids, kid_genomes, kid_scores, metrics, ev))
+        _commit(out, state, cfg, log, started)
+    return state
+
+
+def _commit(out: Path, state: State, cfg: EvolveConfig, log, started: float) -> None:
+    """Records first, then the checkpoint: see the module docstring."""
+    _write_records(out, state.records)
+    _write_checkpoint(out, state, cfg)
+    _write_best(out, state, cfg)
+    plot_fitness(out, state.records, _population_history(state.records, cfg))
+    f = state.scores.fitness[np.isfinite(state.scores.fitness)]
+    elapsed = time.perf_counter() - started
+    done = state.generation + 1
+    eta = elapsed / done * (cfg.generations + 1 - done) if done else 0.0
+    log(f"generation {state.generation}/{cfg.generations}  evaluated {len(state.records)}  "
+        f"best {f.max() if f.size else float('nan'):.1f}  mean {f.mean() if f.size else float('nan'):.1f}  "
+        f"elapsed {elapsed:.0f} s  left ~{eta:.0f} s")

@@ -1,0 +1,135 @@
+"""The evolution application: run directory, records, checkpoints, resume."""
+
+import dataclasses
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+
+import numpy as np
+import pytest
+
+from spacemod_mjx import evolve, genome_json
+
+CFG = evolve.EvolveConfig(algo="ega", env="feenv", population=8, children=4, generations=3, n_init=6, seed=1)
+
+
+def run(out, cfg=CFG, **kw):
+    return evolve.run(cfg, out, evolve.standin_evaluator, log=lambda s: None, **kw)
+
+
+def records(out):
+    return [json.loads(l) for l in (out / "generations.jsonl").read_text().splitlines()]
+
+
+def test_run_directory_contents(tmp_path):
+    out = tmp_path / "run"
+    state = run(out)
+    recs = records(out)
+    assert len(recs) == CFG.population + CFG.generations * CFG.children
+    assert len({r["id"] for r in recs}) == len(recs)
+    ids = {r["id"] for r in recs}
+    for r in recs:
+        assert set(r) >= {"generation", "id", "parents", "genome", "fitness", "f_s", "f_c", "f_m", "F",
+                          "success_rate", "fuel_used", "train_seconds"}
+        assert all(p in ids and p < r["id"] for p in r["parents"])
+        genome_json.from_json(r["genome"])  # every recorded genome is valid
+        assert (r["generation"] == 0) == (r["parents"] == [])
+    assert sorted(p.name for p in (out / "checkpoints").iterdir()) == [f"gen_{g:04d}.npz" for g in range(4)]
+    assert (out / "best" / "genome.json").exists() and (out / "best" / "robot.xml").exists()
+    assert (out / "plots" / "fitness.png").stat().st_size > 1000
+    cfg = json.loads((out / "config.json").read_text())
+    assert cfg["format"] == evolve.RUN_FORMAT and cfg["config"]["algo"] == "ega"
+    assert state.population.types.shape[0] == CFG.population
+
+
+def test_same_seed_same_records(tmp_path):
+    run(tmp_path / "a")
+    run(tmp_path / "b")
+    assert (tmp_path / "a" / "generations.jsonl").read_bytes() == (tmp_path / "b" / "generations.jsonl").read_bytes()
+
+
+def test_refuses_existing_and_mismatched_runs(tmp_path):
+    out = tmp_path / "run"
+    run(out)
+    with pytest.raises(evolve.RunError, match="already exists"):
+        run(out)
+    with pytest.raises(evolve.RunError, match="different config .*population"):
+        run(out, dataclasses.replace(CFG, population=12), resume=True)
+    with pytest.raises(evolve.RunError, match="not a run directory"):
+        run(tmp_path / "empty", resume=True)
+
+
+class Boom(Exception):
+    pass
+
+
+def test_resume_after_crash_is_identical(tmp_path):
+    calls = {"n": 0}
+
+    def crashing(seed, genomes):
+        calls["n"] += 1
+        if calls["n"] == 3:          # during generation 2
+            raise Boom()
+        return evolve.standin_evaluator(seed, genomes)
+
+    out = tmp_path / "crash"
+    with pytest.raises(Boom):
+        evolve.run(CFG, out, crashing, log=lambda s: None)
+    run(out, resume=True)
+    run(tmp_path / "clean")
+    assert (out / "generations.jsonl").read_bytes() == (tmp_path / "clean" / "generations.jsonl").read_bytes()
+
+
+def test_truncated_newest_checkpoint_falls_back(tmp_path):
+    out = tmp_path / "run"
+    run(out, dataclasses.replace(CFG, generations=2))
+    newest = out / "checkpoints" / "gen_0002.npz"
+    newest.write_bytes(newest.read_bytes()[:100])
+    warnings = []
+    evolve.run(dataclasses.replace(CFG, generations=2), out, evolve.standin_evaluator, resume=True,
+               log=warnings.append)
+    assert any("gen_0002.npz is unreadable" in w for w in warnings)
+    run(tmp_path / "clean", dataclasses.replace(CFG, generations=2))
+    assert (out / "generations.jsonl").read_bytes() == (tmp_path / "clean" / "generations.jsonl").read_bytes()
+
+
+SCRIPT = """
+import sys, time
+from spacemod_mjx import evolve
+cfg = evolve.EvolveConfig(algo="ega", env="feenv", population=8, children=4, generations=3, n_init=6, seed=1)
+def slow(seed, genomes):
+    time.sleep(1.0)
+    return evolve.standin_evaluator(seed, genomes)
+evolve.run(cfg, sys.argv[1], slow, resume=len(sys.argv) > 2, log=lambda s: None)
+"""
+
+
+def test_kill_9_then_resume(tmp_path):
+    out = tmp_path / "killed"
+    proc = subprocess.Popen([sys.executable, "-c", SCRIPT, str(out)])
+    deadline = time.time() + 120
+    while not (out / "checkpoints" / "gen_0001.npz").exists():
+        assert time.time() < deadline and proc.poll() is None
+        time.sleep(0.05)
+    os.kill(proc.pid, signal.SIGKILL)
+    proc.wait()
+    subprocess.run([sys.executable, "-c", SCRIPT, str(out), "resume"], check=True)
+    run(tmp_path / "clean")
+    assert (out / "generations.jsonl").read_bytes() == (tmp_path / "clean" / "generations.jsonl").read_bytes()
+    assert not list(out.rglob("*.tmp"))
+
+
+def test_dedupe_reuses_scores(tmp_path):
+    calls = []
+
+    def counting(seed, genomes):
+        calls.append(len(genomes))
+        return evolve.standin_evaluator(seed, genomes)
+
+    cfg = dataclasses.replace(CFG, dedupe=True, generations=4)
+    evolve.run(cfg, tmp_path / "d", counting, log=lambda s: None)
+    recs = records(tmp_path / "d")
+    assert sum(calls) <= len(recs)
