@@ -1,3 +1,15 @@
 """spacemod_mjx: evolve space modular robots and train their pursuit controllers with MuJoCo MJX."""
 
+import os as _os
+
 __version__ = "0.1.0"
+
+# XLA's CPU backend can wedge (every thread asleep, 0% CPU, forever) when its
+# multi-threaded Eigen pool runs our nested population x environment vmaps:
+# measured with jax 0.10.2 on a 2-core machine, where `spacemod evolve --preset
+# smoke` hung in its first training call and finished in 2 min 40 s with the
+# pool off. Other projects report the same wedge on vmap graphs. The flag only
+# concerns the CPU backend; it must be set before JAX starts its backend, so it
+# is set on import, unless the user already chose a value.
+if "xla_cpu_multi_thread_eigen" not in _os.environ.get("XLA_FLAGS", ""):
+    _os.environ["XLA_FLAGS"] = (_os.environ.get("XLA_FLAGS", "") + " --xla_cpu_multi_thread_eigen=false").strip()

@@ -32,7 +32,7 @@ from spacemod_mjx import __version__, canonical, fitness, morphology, outer_loop
 from spacemod_mjx import genome as G
 from spacemod_mjx import genome_json
 from spacemod_mjx.config import (FitnessConfig, GenomeConfig, MorphologyConfig, OperatorConfig,
-                                 PhysicsConfig, TaskConfig)
+                                 PhysicsConfig, PPOConfig, TaskConfig)
 from spacemod_mjx.io import atomic_write, atomic_write_text
 
 RUN_FORMAT = "spacemod-run/1"
@@ -69,6 +69,7 @@ class EvolveConfig:
     physics: PhysicsConfig = PhysicsConfig()
     task: TaskConfig = TaskConfig()
     fitness: FitnessConfig = FitnessConfig()
+    ppo: PPOConfig = PPOConfig()
 
     def __post_init__(self):
         if self.algo not in outer_loop.ALGORITHMS:
@@ -81,6 +82,71 @@ class EvolveConfig:
             raise ValueError("children must be >= 1 and generations >= 0")
         if not 2 <= self.n_init <= self.genome.max_modules:
             raise ValueError(f"n_init must be in 2..{self.genome.max_modules}, got {self.n_init}")
+
+
+def preset(name: str, **overrides) -> EvolveConfig:
+    """Named scales. smoke: a few minutes on a 2-core CPU, 3 generations.
+    quick: a meaningful CPU run (~30 min). paper: Table 2 (50 x 16 x 800k; GPU)."""
+    presets = {
+        "smoke": dict(population=4, children=4, generations=3, n_init=6,
+                      ppo=PPOConfig(total_steps=2_048, num_envs=16, unroll_length=16, num_minibatches=2,
+                                    num_epochs=2, updates_per_chunk=4)),
+        "quick": dict(population=8, children=8, generations=8, n_init=8,
+                      ppo=PPOConfig(total_steps=40_960, num_envs=32, unroll_length=32, num_minibatches=4,
+                                    updates_per_chunk=8)),
+        "paper": dict(population=16, children=16, generations=50, n_init=8, ppo=PPOConfig()),
+    }
+    if name not in presets:
+        raise ValueError(f"unknown preset {name!r} (expected one of {', '.join(presets)})")
+    return EvolveConfig(**{**presets[name], **overrides})
+
+
+def config_from_dict(d: dict) -> EvolveConfig:
+    """Inverse of dataclasses.asdict for EvolveConfig (tuples restored)."""
+    def build(cls, values):
+        kwargs = {}
+        for f in dataclasses.fields(cls):
+            if f.name not in values:
+                continue
+            v = values[f.name]
+            if dataclasses.is_dataclass(f.default):
+                v = build(type(f.default), v)
+            elif isinstance(v, list):
+                v = tuple(v)
+            kwargs[f.name] = v
+        return cls(**kwargs)
+    return build(EvolveConfig, d)
+
+
+def load_config(run: Path) -> EvolveConfig:
+    """The configuration a run directory was made with, or RunError."""
+    path = Path(run) / "config.json"
+    if not path.exists():
+        raise RunError(f"{run}: not a run directory (no config.json)")
+    try:
+        saved = json.loads(path.read_text())
+    except json.JSONDecodeError:
+        raise RunError(f"{path}: corrupted (not JSON)") from None
+    if saved.get("format") != RUN_FORMAT:
+        raise RunError(f"{run}: made by another version of spacemod (format {saved.get('format')!r}, "
+                       f"expected {RUN_FORMAT!r})")
+    try:
+        return config_from_dict(saved["config"])
+    except (KeyError, TypeError, ValueError) as e:
+        raise RunError(f"{path}: unusable config ({e})") from None
+
+
+def ppo_evaluator(cfg: EvolveConfig, log: Callable[[str], None] = print):
+    """The real inner loop: population PPO over the genomes, one compiled program."""
+    from spacemod_mjx import ppo
+
+    def evaluate(seed: int, genomes: Sequence[G.Genome]) -> "Evaluation":
+        r = ppo.train(seed, list(genomes), cfg.env, cfg.ppo, cfg.task, cfg.physics, cfg.morphology, log=log)
+        last = lambda a: np.array([row[np.isfinite(row)][-1] if np.isfinite(row).any() else np.nan for row in a])
+        return Evaluation(F=np.asarray(r.F, np.float64), success_rate=last(r.curves["success_rate"]),
+                          fuel_used=last(r.curves["fuel_used"]),
+                          train_seconds=np.full(len(genomes), r.wall / len(genomes)))
+    return evaluate
 
 
 @dataclasses.dataclass

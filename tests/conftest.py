@@ -7,6 +7,7 @@ import functools
 import os
 from pathlib import Path
 
+import spacemod_mjx  # noqa: F401  (sets XLA_FLAGS before JAX starts its backend)
 import jax
 import pytest
 
