@@ -18,9 +18,10 @@ import sys
 from pathlib import Path
 from typing import Annotated, Literal
 
+import numpy as np
 import tyro
 
-from spacemod_mjx.config import GenomeConfig, MorphologyConfig, PhysicsConfig, TaskConfig
+from spacemod_mjx.config import GenomeConfig, MorphologyConfig, PhysicsConfig, PPOConfig, TaskConfig
 
 USER_ERROR = 2
 MAX_SIMULATED_TIME = 32_768.0   # s; see orbit.phase
@@ -136,10 +137,139 @@ class Simulate:
         return 0
 
 
+@dataclasses.dataclass(frozen=True)
+class Evolve:
+    """Evolve bodies with the outer loop and train each with population PPO."""
+
+    preset: Literal["smoke", "quick", "paper"] = "smoke"
+    """smoke: minutes on a laptop CPU; quick: ~30 min on a CPU; paper: the paper's scale (GPU)."""
+    env: Literal["feenv", "meenv"] = "feenv"
+    algo: Literal["ega", "ga", "random", "nsga2"] = "ega"
+    """ega (the paper's), ga (GA+PPO), random (Random+PPO) or nsga2."""
+    seed: int = 0
+    out: Path = Path("runs/smoke")
+    """Run directory (must not exist yet, or be empty)."""
+    resume: Path | None = None
+    """Continue the killed run in this directory, with the configuration it was started with."""
+    dedupe: bool = False
+    """Reuse the scores of designs already seen (same canonical hash)."""
+
+    def run(self) -> int:
+        from spacemod_mjx import evolve
+
+        try:
+            if self.resume is not None:
+                cfg, out = evolve.load_config(self.resume), self.resume
+            else:
+                cfg = evolve.preset(self.preset, env=self.env, algo=self.algo, seed=self.seed, dedupe=self.dedupe)
+                out = self.out
+                if out.exists() and any(out.iterdir()):
+                    raise UserError(f"{out}: already exists and is not empty; pass --resume {out} to continue it")
+                parent = out.resolve().parent
+                if not os.access(parent if parent.exists() else Path.cwd(), os.W_OK):
+                    raise UserError(f"{out}: cannot write there")
+            state = evolve.run(cfg, out, evolve.ppo_evaluator(cfg), resume=self.resume is not None)
+        except evolve.RunError as e:
+            raise UserError(str(e)) from None
+        best = int(np.argmax(np.where(np.isfinite(state.scores.fitness), state.scores.fitness, -np.inf)))
+        print(f"done: best fitness {state.scores.fitness[best]:.1f} (id {int(state.ids[best])}); "
+              f"{out}/best/genome.json and {out}/best/robot.xml")
+        return 0
+
+
+@dataclasses.dataclass(frozen=True)
+class Train:
+    """Train one PPO policy per genome, all in one compiled program; write DIR/member_<i>/ checkpoints."""
+
+    files: Annotated[tuple[Path, ...], tyro.conf.Positional]
+    """Genome files; member i is the i-th file."""
+    env: Literal["feenv", "meenv"] = "feenv"
+    steps: int = 800_000
+    """Environment steps per member (sets --ppo.total-steps)."""
+    seed: int = 0
+    out: Path = Path("policies")
+    """Output directory; member_<i>/ subdirectories are replaced atomically."""
+    genome: GenomeConfig = GenomeConfig()
+    morphology: MorphologyConfig = MorphologyConfig()
+    physics: PhysicsConfig = PhysicsConfig()
+    task: TaskConfig = TaskConfig()
+    ppo: PPOConfig = PPOConfig()
+
+    def run(self) -> int:
+        import numpy as np
+
+        from spacemod_mjx import ppo
+
+        if not self.files:
+            raise UserError("give at least one genome file")
+        if self.steps < 1:
+            raise UserError(f"--steps must be at least 1, got {self.steps}")
+        if self.out.exists() and not self.out.is_dir():
+            raise UserError(f"{self.out}: exists and is not a directory")
+        parent = self.out.resolve().parent
+        if not parent.is_dir() or not os.access(parent, os.W_OK):
+            raise UserError(f"{self.out}: folder {parent} does not exist or is not writable")
+        gs = [_load_genome(f, self.genome) for f in self.files]
+        cfg = dataclasses.replace(self.ppo, total_steps=self.steps)
+        res = ppo.train(self.seed, gs, self.env, cfg, self.task, self.physics, self.morphology, shard=True)
+        configs = {"ppo": cfg, "task": self.task, "physics": self.physics, "morphology": self.morphology,
+                   "genome": self.genome}
+        paths = ppo.save_result(self.out, res, gs, self.env, configs)
+        for f, path, F, failed in zip(self.files, paths, res.F, res.failed):
+            print(f"{path}: {f} F = {'NaN (failed)' if failed else f'{F:.2f}' if np.isfinite(F) else 'NaN'}")
+        print(f"trained {len(gs)} member(s), {cfg.num_updates * cfg.steps_per_update} steps each, "
+              f"in {res.wall:.0f} s")
+        return 0
+
+
+@dataclasses.dataclass(frozen=True)
+class Eval:
+    """Run fresh episodes with each trained policy (deterministic) and report success, return, fuel, time."""
+
+    dir: Annotated[Path, tyro.conf.Positional]
+    """A checkpoint (member_<i>/) or a `spacemod train` output directory."""
+    episodes: int = 256
+    seed: int = 0
+    json: bool = False
+    """Print JSON: one object for a checkpoint, {"members": [...]} for an output directory."""
+
+    def run(self) -> int:
+        from spacemod_mjx import policy_io
+        from spacemod_mjx.envs import pursuit
+
+        if self.episodes < 1:
+            raise UserError(f"--episodes must be at least 1, got {self.episodes}")
+        if not self.dir.exists():
+            raise UserError(f"{self.dir}: no such directory")
+        try:
+            dirs = policy_io.member_dirs(self.dir)
+            loaded = [(d, policy_io.load_policy(d)) for d in dirs]
+        except policy_io.PolicyError as e:
+            raise UserError(str(e)) from None
+        rows = []
+        for d, (g, conf, act) in loaded:
+            env = pursuit.for_genome(conf["env"], g, conf["task"], conf["physics"], conf["morphology"])
+            rows.append({"member": str(d), "env": conf["env"],
+                         **policy_io.evaluate(env, act, self.episodes, self.seed)})
+        single = (self.dir / "policy.json").exists()
+        if self.json:
+            print(json.dumps(rows[0] if single else {"members": rows}))
+        else:
+            for r in rows:
+                t = r["mean_capture_time"]
+                print(f"{r['member']}: {r['env']} success {r['success_rate']:.1%} return {r['mean_return']:.1f} "
+                      f"fuel {r['mean_fuel_used']:.3f} kg capture {'-' if t is None else f'{t:.0f} s'} "
+                      f"({r['episodes']} episodes)")
+        return 0
+
+
 COMMANDS = {
+    "evolve": Evolve,
     "validate": Validate,
     "export": Export,
     "simulate": Simulate,
+    "train": Train,
+    "eval": Eval,
 }
 
 

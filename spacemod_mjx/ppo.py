@@ -287,21 +287,69 @@ class Population:
     networks: Any
 
 
-def population(env: pursuit.PursuitEnv, in_axes, cfg: PPOConfig, updates: int | None = None) -> Population:
-    """Build the jitted, population-vmapped functions. ``env`` is any member's env
-    (its model and body are swapped inside the vmap); ``in_axes`` the batched
-    model's, from :func:`mjcf.batch_models`; bodies are batched on axis 0."""
+def population(env: pursuit.PursuitEnv, in_axes, cfg: PPOConfig, updates: int | None = None,
+               over: str | None = None, mesh=None) -> Population:
+    """Build the jitted population functions. ``env`` is any member's env (its
+    model and body are swapped inside); ``in_axes`` the batched model's, from
+    :func:`mjcf.batch_models`; bodies are batched on axis 0.
+
+    ``over`` is how the population axis is run: "vmap" (one vectorised program,
+    the fast choice on accelerators) or "map" (``lax.map``, one member after
+    another through the same compiled body). On CPU the env axis already fills
+    the vector units, so "map" costs nothing there, and it makes a member's
+    numbers bit-identical whatever P is: XLA compiles a batched op differently
+    for different batch sizes, so under vmap the last bits depend on P. The
+    default is "map" on CPU and "vmap" elsewhere.
+
+    ``mesh``: a 1-D ``jax.sharding.Mesh`` with axis "pop". The population axis
+    is then split over its devices with ``shard_map``, each device running its
+    own P / devices members; shared model leaves are replicated. P must be a
+    multiple of the device count.
+    """
     init_one, update_one, nets = _member_fns(env, cfg)
     k = updates or cfg.updates_per_chunk
+    over = over or ("map" if jax.default_backend() == "cpu" else "vmap")
+    if over not in ("map", "vmap"):
+        raise ValueError(f"over must be 'map' or 'vmap', got {over!r}")
 
     def chunk_one(m, model, body):
         def body_fn(m, _):
             return update_one(m, model, body)
         return jax.lax.scan(body_fn, m, None, length=k)
 
-    init = jax.jit(jax.vmap(init_one, in_axes=(0, in_axes, 0)))
-    chunk = jax.jit(jax.vmap(chunk_one, in_axes=(0, in_axes, 0)), donate_argnums=(0,))
-    return Population(init=init, chunk=chunk, networks=nets)
+    def batched(fn):
+        if over == "vmap":
+            return jax.vmap(fn, in_axes=(0, in_axes, 0))
+
+        def mapped(x, models, bodies):
+            # Batched model leaves travel through the loop; shared ones are closed over.
+            leaves, treedef = jax.tree_util.tree_flatten(models)
+            axes = treedef.flatten_up_to(in_axes)
+            moving = [l for l, a in zip(leaves, axes) if a is not None]
+
+            def one(args):
+                xi, mov, body = args
+                it = iter(mov)
+                model = treedef.unflatten([next(it) if a is not None else l for l, a in zip(leaves, axes)])
+                return fn(xi, model, body)
+            return jax.lax.map(one, (x, moving, bodies))
+        return mapped
+
+    # No buffer donation: init may forward model buffers into the state, and
+    # donating those hung the jax 0.10.2 CPU runtime for us.
+    def sharded(fn):
+        if mesh is None:
+            return fn
+        from jax.sharding import PartitionSpec as PS
+
+        model_specs = jax.tree_util.tree_map(lambda ax: PS() if ax is None else PS("pop"), in_axes,
+                                             is_leaf=lambda x: x is None)
+        # Members never talk to each other, so there is nothing for check_vma to check.
+        return jax.shard_map(fn, mesh=mesh, in_specs=(PS("pop"), model_specs, PS("pop")),
+                             out_specs=PS("pop"), check_vma=False)
+
+    return Population(init=jax.jit(sharded(batched(init_one))), chunk=jax.jit(sharded(batched(chunk_one))),
+                      networks=nets)
 
 
 def member_keys(seed: int, p: int):
@@ -362,6 +410,8 @@ def train(key_seed: int, genomes: Sequence, env_name: str, cfg: PPOConfig, task,
           log: Callable[[str], None] | None = print, shard: bool = False, bodies_override=None) -> Result:
     """Train one policy per genome, all at once; print one progress line per chunk.
 
+    ``shard``: split the population over all devices when P is a multiple of their count.
+
     ``bodies_override`` replaces the bodies (tests use it to force a NaN member).
     """
     env, models, in_axes, bodies = population_setup(genomes, env_name, task, phys, morph)
@@ -369,14 +419,17 @@ def train(key_seed: int, genomes: Sequence, env_name: str, cfg: PPOConfig, task,
         bodies = bodies_override
     p = len(genomes)
     keys = member_keys(key_seed, p)
+    mesh = None
     if shard and jax.device_count() > 1 and p % jax.device_count() == 0:
-        keys, bodies = shard_population(keys), shard_population(bodies)
-        models = shard_population(models, in_axes)
+        from jax.sharding import Mesh
+        mesh = Mesh(np.array(jax.devices()), ("pop",))
+        keys, bodies = shard_population(keys, mesh=mesh), shard_population(bodies, mesh=mesh)
+        models = shard_population(models, in_axes, mesh=mesh)
     total = cfg.num_updates
     chunk = min(cfg.updates_per_chunk, total)
-    pop = population(env, in_axes, cfg, chunk)
+    pop = population(env, in_axes, cfg, chunk, mesh=mesh)
     tail = total % chunk
-    pop_tail = population(env, in_axes, cfg, tail) if tail else None
+    pop_tail = population(env, in_axes, cfg, tail, mesh=mesh) if tail else None
     start = time.perf_counter()
     members = pop.init(keys, models, bodies)
     curves, done = [], 0
@@ -408,3 +461,23 @@ def deterministic_policy(nets, normalizer, policy_params) -> Callable:
     """act(obs [..., OBS_SIZE]) -> action [..., 3]: the mode of the squashed Gaussian."""
     policy = ppo_networks.make_inference_fn(nets)((normalizer, policy_params), deterministic=True)
     return lambda obs: policy(obs, None)[0]
+
+
+def save_result(out, result: Result, genomes: Sequence, env_name: str, configs: dict) -> list:
+    """Write DIR/member_<i>/ checkpoints (policy_io format) for every member; returns their paths."""
+    from pathlib import Path
+
+    from spacemod_mjx import policy_io
+
+    out = Path(out)
+    out.mkdir(parents=True, exist_ok=True)
+    host = jax.device_get(result.members)
+    paths = []
+    for i, g in enumerate(genomes):
+        take = lambda t: jax.tree_util.tree_map(lambda x: x[i], t)
+        path = out / f"member_{i}"
+        policy_io.save_member(path, g, env_name, configs, take(host.params), take(host.normalizer),
+                              float(result.F[i]), bool(result.failed[i]),
+                              {k: v[i] for k, v in result.curves.items()})
+        paths.append(path)
+    return paths

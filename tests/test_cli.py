@@ -109,3 +109,22 @@ def test_simulate_rejects_bad_flags(capsys, extra, needle):
     assert main(["simulate", str(GENOMES / "paper_fig1.json")] + extra) == 2
     err = capsys.readouterr().err
     assert needle in err and len(err.strip().splitlines()) == 1
+
+
+def test_evolve_rejects_bad_runs_before_any_work(tmp_path, capsys):
+    full = tmp_path / "full"
+    full.mkdir()
+    (full / "x").write_text("data")
+    assert main(["evolve", "--out", str(full)]) == 2
+    assert "already exists and is not empty" in capsys.readouterr().err
+    assert main(["evolve", "--resume", str(tmp_path)]) == 2
+    assert "not a run directory" in capsys.readouterr().err
+    (tmp_path / "config.json").write_text('{"format": "spacemod-run/0"}')
+    assert main(["evolve", "--resume", str(tmp_path)]) == 2
+    assert "made by another version" in capsys.readouterr().err
+    (tmp_path / "config.json").write_text("{")
+    assert main(["evolve", "--resume", str(tmp_path)]) == 2
+    assert "corrupted" in capsys.readouterr().err
+    assert main(["evolve", "--preset", "huge"]) == 2
+    assert main(["evolve", "--algo", "pso"]) == 2
+    assert (full / "x").read_text() == "data"       # nothing was touched

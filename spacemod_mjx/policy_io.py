@@ -1,0 +1,197 @@
+"""Trained-policy checkpoints and deterministic evaluation.
+
+A checkpoint is a directory::
+
+    policy.json     {"format": "spacemod-policy/1", "env": ..., "configs": {...}, "F": ..., "failed": ...}
+    params.msgpack  flax-serialised {"policy", "value", "normalizer"} of one member
+    genome.json     the body (spacemod_mjx.genome_json format)
+    curve.json      the learning curve, one entry per update
+
+It is written into a temporary sibling and renamed into place, so a reader
+never sees half of one. :func:`load_policy` checks every part and raises
+:class:`PolicyError` with one line naming the problem.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import os
+import shutil
+import tempfile
+from pathlib import Path
+
+import flax.serialization
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+from spacemod_mjx import genome_json
+from spacemod_mjx.config import GenomeConfig, MorphologyConfig, PhysicsConfig, PPOConfig, TaskConfig
+
+FORMAT = "spacemod-policy/1"
+CONFIGS = {"ppo": PPOConfig, "task": TaskConfig, "physics": PhysicsConfig, "morphology": MorphologyConfig,
+           "genome": GenomeConfig}
+
+
+class PolicyError(Exception):
+    """A checkpoint that cannot be used; the message is one line."""
+
+
+def _config_json(cfg) -> dict:
+    return dataclasses.asdict(cfg)
+
+
+def _config_from(cls, obj, where: str):
+    if not isinstance(obj, dict):
+        raise PolicyError(f"{where}: expected an object")
+    names = {f.name: f for f in dataclasses.fields(cls)}
+    unknown = set(obj) - set(names)
+    if unknown:
+        raise PolicyError(f"{where}: unknown field {sorted(unknown)[0]!r}")
+    # JSON has no tuples; the dataclasses use tuples for sequences.
+    kw = {k: tuple(v) if isinstance(v, list) else v for k, v in obj.items()}
+    try:
+        return cls(**kw)
+    except (TypeError, ValueError) as e:
+        raise PolicyError(f"{where}: {e}") from None
+
+
+def save_member(path, genome, env_name: str, configs: dict, params, normalizer,
+                F: float, failed: bool, curve: dict | None = None) -> None:
+    """Write one member's checkpoint directory ``path`` atomically (replacing an old one)."""
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    tmp = Path(tempfile.mkdtemp(prefix=f".{path.name}.", dir=path.parent))
+    try:
+        blob = flax.serialization.to_bytes(jax.device_get(
+            {"policy": params.policy, "value": params.value, "normalizer": normalizer}))
+        (tmp / "params.msgpack").write_bytes(blob)
+        genome_json.save(tmp / "genome.json", genome)
+        meta = {"format": FORMAT, "env": env_name, "F": None if not np.isfinite(F) else float(F),
+                "failed": bool(failed), "configs": {k: _config_json(v) for k, v in configs.items()}}
+        (tmp / "policy.json").write_text(json.dumps(meta, indent=1), encoding="utf-8")
+        if curve is not None:
+            clean = {k: [None if not np.isfinite(x) else float(x) for x in np.asarray(v, np.float64)]
+                     for k, v in curve.items()}
+            (tmp / "curve.json").write_text(json.dumps(clean), encoding="utf-8")
+        for f in tmp.iterdir():
+            with open(f, "rb") as fh:
+                os.fsync(fh.fileno())
+        old = None
+        if path.exists():
+            old = Path(tempfile.mkdtemp(prefix=f".{path.name}.old.", dir=path.parent))
+            os.replace(path, old / "x")
+        os.replace(tmp, path)
+        if old is not None:
+            shutil.rmtree(old, ignore_errors=True)
+    except BaseException:
+        shutil.rmtree(tmp, ignore_errors=True)
+        raise
+
+
+@dataclasses.dataclass(frozen=True)
+class Loaded:
+    genome: object
+    env: str
+    configs: dict
+    params: object          # PPONetworkParams
+    normalizer: object
+    meta: dict
+
+
+def load_member(path) -> Loaded:
+    """Read and validate a checkpoint directory (PolicyError with one line if bad)."""
+    from spacemod_mjx import ppo
+    from spacemod_mjx.envs import pursuit
+
+    path = Path(path)
+    if not path.is_dir():
+        raise PolicyError(f"{path}: not a policy directory")
+    for name in ("policy.json", "params.msgpack", "genome.json"):
+        if not (path / name).is_file():
+            raise PolicyError(f"{path}: missing {name} (not a checkpoint written by `spacemod train`)")
+    try:
+        meta = json.loads((path / "policy.json").read_text(encoding="utf-8"))
+    except (json.JSONDecodeError, UnicodeDecodeError) as e:
+        raise PolicyError(f"{path / 'policy.json'}: not valid JSON ({e.msg if hasattr(e, 'msg') else e})") from None
+    if not isinstance(meta, dict) or meta.get("format") != FORMAT:
+        got = meta.get("format") if isinstance(meta, dict) else None
+        raise PolicyError(f"{path / 'policy.json'}: format {got!r}, expected {FORMAT!r}")
+    if meta.get("env") not in pursuit.ENVS:
+        raise PolicyError(f"{path / 'policy.json'}: env {meta.get('env')!r} is not one of {', '.join(pursuit.ENVS)}")
+    raw = meta.get("configs")
+    if not isinstance(raw, dict) or set(raw) != set(CONFIGS):
+        raise PolicyError(f"{path / 'policy.json'}: configs must have exactly {', '.join(CONFIGS)}")
+    configs = {k: _config_from(cls, raw[k], f"{path / 'policy.json'}: configs.{k}") for k, cls in CONFIGS.items()}
+    try:
+        genome = genome_json.load(path / "genome.json", configs["genome"])
+    except genome_json.GenomeError as e:
+        raise PolicyError(str(e)) from None
+    nets = ppo.make_networks(configs["ppo"])
+    params, norm = ppo.init_params(jax.random.PRNGKey(0), nets)
+    template = jax.device_get({"policy": params.policy, "value": params.value, "normalizer": norm})
+    try:
+        state = flax.serialization.from_bytes(template, (path / "params.msgpack").read_bytes())
+    except Exception as e:  # msgpack raises several types; all mean the same to the user
+        raise PolicyError(f"{path / 'params.msgpack'}: unreadable parameters ({type(e).__name__})") from None
+    for (p, a), b in zip(jax.tree_util.tree_leaves_with_path(template), jax.tree_util.tree_leaves(state)):
+        if np.shape(a) != np.shape(b):
+            raise PolicyError(f"{path / 'params.msgpack'}: {jax.tree_util.keystr(p)} has shape "
+                              f"{np.shape(b)}, expected {np.shape(a)} for hidden_sizes {configs['ppo'].hidden_sizes}")
+    from brax.training.agents.ppo.losses import PPONetworkParams
+    return Loaded(genome=genome, env=meta["env"], configs=configs,
+                  params=PPONetworkParams(policy=state["policy"], value=state["value"]),
+                  normalizer=state["normalizer"], meta=meta)
+
+
+def load_policy(path):
+    """(genome, configs, act(obs [..., 27]) -> action [..., 3]) with the deterministic policy."""
+    from spacemod_mjx import ppo
+
+    ck = load_member(path)
+    act = ppo.deterministic_policy(ppo.make_networks(ck.configs["ppo"]), ck.normalizer, ck.params.policy)
+    return ck.genome, {**ck.configs, "env": ck.env}, act
+
+
+def member_dirs(path) -> list[Path]:
+    """The checkpoints under a training output directory, or [path] for one checkpoint."""
+    path = Path(path)
+    if (path / "policy.json").exists():
+        return [path]
+    dirs = sorted((d for d in path.glob("member_*") if d.is_dir()), key=lambda d: int(d.name.split("_")[1])
+                  if d.name.split("_")[1].isdigit() else 1 << 30)
+    if not dirs:
+        raise PolicyError(f"{path}: no policy.json and no member_<i> checkpoints")
+    return dirs
+
+
+def evaluate(env, act, episodes: int, seed: int = 0) -> dict:
+    """Fresh episodes of ``env`` under the deterministic ``act``: success rate, return, fuel, capture time."""
+    steps = env.task.episode_steps
+
+    def episode(key):
+        s = env.reset(key)
+
+        def one(c, _):
+            s, done, ret, succ, fuel, t = c
+            s2 = env.step(s, act(s.obs))
+            alive = 1.0 - done
+            ret = ret + alive * s2.reward
+            succ = jnp.maximum(succ, alive * s2.metrics["success"])
+            fuel = jnp.where(alive > 0, s2.metrics["fuel_used"], fuel)
+            t = jnp.where(alive > 0, s2.metrics["time"], t)
+            return (s2, jnp.maximum(done, s2.done), ret, succ, fuel, t), None
+
+        z = jnp.zeros((), jnp.float32)
+        (_, _, ret, succ, fuel, t), _ = jax.lax.scan(one, (s, z, z, z, z, z), None, length=steps)
+        return ret, succ, fuel, t
+
+    keys = jax.random.split(jax.random.PRNGKey(seed), episodes)
+    ret, succ, fuel, t = (np.asarray(x, np.float64) for x in jax.jit(jax.vmap(episode))(keys))
+    if not (np.isfinite(ret).all() and np.isfinite(fuel).all()):
+        raise FloatingPointError("evaluation produced NaN or inf")
+    won = succ > 0
+    return {"episodes": episodes, "success_rate": float(won.mean()), "mean_return": float(ret.mean()),
+            "mean_fuel_used": float(fuel.mean()),
+            "mean_capture_time": float(t[won].mean()) if won.any() else None}

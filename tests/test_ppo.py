@@ -1,0 +1,190 @@
+"""Population PPO: isolation, NaN containment, sharding, learning, checkpoints, CLI.
+
+Everything shares one tiny configuration and one compiled P = 4 program (the
+CPU compile, ~20 s, is the cost that matters); the sharded run goes in a
+subprocess started first, so it compiles while the in-process tests run.
+"""
+
+import functools
+import json
+import os
+import subprocess
+import sys
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pytest
+
+from spacemod_mjx import cli, genome_json as J, policy_io, ppo
+from spacemod_mjx.config import GenomeConfig, MorphologyConfig, PhysicsConfig, PPOConfig, TaskConfig
+
+from conftest import GENOMES, ROOT
+
+NAMES = ["six_thrusters.json", "paper_fig1.json", "symmetric_cross.json", "six_thrusters.json"]
+CFG = PPOConfig(num_envs=8, unroll_length=16, num_minibatches=2, num_epochs=4, updates_per_chunk=4,
+                total_steps=8 * 16 * 4)
+SEED = 3
+CONFIGS = {"ppo": CFG, "task": TaskConfig(), "physics": PhysicsConfig(), "morphology": MorphologyConfig(),
+           "genome": GenomeConfig()}
+FLAGS = ["--ppo.num-envs", "8", "--ppo.unroll-length", "16", "--ppo.num-minibatches", "2",
+         "--ppo.num-epochs", "4", "--ppo.updates-per-chunk", "4", "--steps", str(8 * 16 * 4)]
+
+
+def leaves_equal(a, b):
+    return all(np.array_equal(np.asarray(x), np.asarray(y), equal_nan=True)
+               for x, y in zip(jax.tree_util.tree_leaves(a), jax.tree_util.tree_leaves(b)))
+
+
+def member(tree, i):
+    return jax.tree_util.tree_map(lambda x: np.asarray(x)[i], tree)
+
+
+@pytest.fixture(scope="module")
+def sharded_run(tmp_path_factory):
+    """`spacemod train` of the four bodies on 4 forced host devices (started now, read last)."""
+    out = tmp_path_factory.mktemp("sharded")
+    env = {**os.environ, "XLA_FLAGS": "--xla_force_host_platform_device_count=4"}
+    code = ("import sys, jax; assert jax.device_count() == 4; from spacemod_mjx import cli; "
+            "sys.exit(cli.main(sys.argv[1:]))")
+    proc = subprocess.Popen([sys.executable, "-c", code, "train", *[str(GENOMES / n) for n in NAMES],
+                             "--seed", str(SEED), "--out", str(out / "run"), *FLAGS],
+                            env=env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+    yield proc, out / "run"
+    if proc.poll() is None:
+        proc.kill()
+
+
+@functools.lru_cache(maxsize=None)
+def setup():
+    gs = [J.load(GENOMES / n) for n in NAMES]
+    env, models, in_axes, bodies = ppo.population_setup(gs, "feenv", TaskConfig(), PhysicsConfig(),
+                                                        MorphologyConfig())
+    return gs, env, models, in_axes, bodies, ppo.population(env, in_axes, CFG)
+
+
+def run(models, bodies, keys, chunks=1):
+    *_, pop = setup()
+    m = pop.init(keys, models, bodies)
+    curves = []
+    for _ in range(chunks):
+        m, c = pop.chunk(m, models, bodies)
+        curves.append(jax.tree_util.tree_map(np.asarray, c))
+    return m, curves
+
+
+@functools.lru_cache(maxsize=None)
+def clean():
+    """The four members, trained for one chunk, then on for the learning test."""
+    gs, env, models, in_axes, bodies, pop = setup()
+    return run(models, bodies, ppo.member_keys(SEED, 4), chunks=1)
+
+
+def test_population_runs_and_reports_per_update(sharded_run):
+    m, (c,) = clean()
+    assert c.mean_return.shape == (4, CFG.updates_per_chunk) and c.F.shape == (4, CFG.updates_per_chunk)
+    assert not np.asarray(m.failed).any()
+    assert (np.asarray(m.env_steps) == CFG.updates_per_chunk * CFG.steps_per_update).all()
+    assert np.isfinite(c.loss).all()
+    finite = np.isfinite(c.mean_return)
+    assert finite.any() and np.isfinite(c.success_rate[finite]).all()
+
+
+def test_member_alone_is_bit_identical_to_member_in_population():
+    gs, env, models, in_axes, bodies, pop = setup()
+    m, _ = clean()
+    i = 2
+    m1, b1 = ppo.population_slice(models, in_axes, bodies, [i])
+    alone, _ = run(m1, b1, ppo.member_keys(SEED, 4)[i:i + 1])
+    assert leaves_equal(member(m.params, i), member(alone.params, 0))
+    assert leaves_equal(member(m.normalizer, i), member(alone.normalizer, 0))
+    assert leaves_equal(member(m.ring, i), member(alone.ring, 0))
+
+
+def test_nan_member_fails_alone_and_others_are_unchanged():
+    gs, env, models, in_axes, bodies, pop = setup()
+    m, (c,) = clean()
+    bad_bodies = bodies.replace(mass=bodies.mass.at[3].set(jnp.nan))
+    bad, (cb,) = run(models, bad_bodies, ppo.member_keys(SEED, 4))
+    assert np.asarray(bad.failed).tolist() == [False, False, False, True]
+    assert np.isnan(np.asarray(ppo.fitness(bad))[3]) and np.isnan(cb.F[3]).all() and np.isnan(cb.loss[3]).all()
+    # The failed member keeps its initial (finite) parameters; nothing NaN is stored.
+    assert all(np.isfinite(np.asarray(x)).all() for x in jax.tree_util.tree_leaves(bad.params))
+    for i in range(3):
+        assert leaves_equal(member(m.params, i), member(bad.params, i))
+        assert leaves_equal(member(c, i), member(cb, i))
+
+
+def test_ring_buffer_keeps_the_last_100_in_order():
+    ring, head, count = jnp.zeros(ppo.RING), jnp.int32(95), jnp.int32(95)
+    vals = jnp.arange(300.0).reshape(30, 10)
+    mask = (jnp.arange(300) % 3 == 0).reshape(30, 10)          # 100 finished episodes
+    ring, head, count = ppo._push_ring(ring, head, count, vals, mask)
+    assert int(count) == 195 and int(head) == 95
+    got = np.roll(np.asarray(ring), -int(head))                 # oldest first
+    assert np.array_equal(got, np.arange(0, 300, 3))
+    ring2, _, _ = ppo._push_ring(ring, head, count, jnp.arange(450.0), jnp.ones(450, bool))
+    assert np.array_equal(np.sort(np.asarray(ring2)), np.arange(350.0, 450.0))
+
+
+def test_learning_beats_the_untrained_policy():
+    # Short run on four members: the untrained policy burns fuel with its
+    # exploration noise; PPO must learn to earn more (shaping and fuel terms).
+    gs, env, models, in_axes, bodies, pop = setup()
+    m, curves = run(models, bodies, ppo.member_keys(SEED + 1, 4), chunks=10)
+    ret = np.concatenate([c.mean_return for c in curves], axis=1)         # [4, 40]
+    first, last = np.nanmean(ret[:, :3]), np.nanmean(ret[:, -8:])
+    assert last > first + 8, (first, last)
+
+
+def test_checkpoint_round_trip_and_eval_cli(tmp_path, capsys):
+    gs, env, models, in_axes, bodies, pop = setup()
+    m, (c,) = clean()
+    res = ppo.Result(members=m, curves={f: getattr(c, f) for f in ("mean_return", "F")},
+                     F=np.asarray(ppo.fitness(m)), failed=np.asarray(m.failed), wall=0.0)
+    paths = ppo.save_result(tmp_path / "run", res, gs, "feenv", CONFIGS)
+    g, conf, act = policy_io.load_policy(paths[0])
+    assert conf["ppo"] == CFG and conf["env"] == "feenv" and J.to_json(g) == J.to_json(gs[0])
+    obs = jnp.zeros((5, 27))
+    a = np.asarray(act(obs))
+    assert a.shape == (5, 3) and np.all(np.abs(a) <= 1)
+    want = ppo.deterministic_policy(pop.networks, member(m.normalizer, 0), member(m.params.policy, 0))(obs)
+    assert np.array_equal(a, np.asarray(want))
+    assert cli.main(["eval", str(paths[1]), "--episodes", "4", "--json"]) == 0
+    r = json.loads(capsys.readouterr().out)
+    assert set(r) >= {"success_rate", "mean_return", "mean_fuel_used", "mean_capture_time"} and r["episodes"] == 4
+
+
+def test_bad_checkpoints_are_one_line_errors(tmp_path, capsys):
+    d = tmp_path / "ck"
+    d.mkdir()
+    assert cli.main(["eval", str(d)]) == 2
+    assert "no policy.json" in capsys.readouterr().err
+    for name in ("params.msgpack", "genome.json"):
+        (d / name).write_bytes(b"x")
+    (d / "policy.json").write_text(json.dumps({"format": "spacemod-policy/0"}))
+    assert cli.main(["eval", str(d)]) == 2
+    err = capsys.readouterr().err
+    assert "format 'spacemod-policy/0'" in err and err.count("\n") == 1
+    with pytest.raises(policy_io.PolicyError, match="configs"):
+        (d / "policy.json").write_text(json.dumps({"format": policy_io.FORMAT, "env": "feenv", "configs": {}}))
+        policy_io.load_member(d)
+    assert cli.main(["train", str(tmp_path / "missing.json"), "--out", str(tmp_path / "o")]) == 2
+    assert cli.main(["train", str(GENOMES / NAMES[0]), "--ppo.num-envs", "6", "--ppo.num-minibatches", "4"]) == 2
+
+
+def test_sharded_cli_training_matches_unsharded(sharded_run):
+    proc, out = sharded_run
+    text, _ = proc.communicate(timeout=240)
+    assert proc.returncode == 0, text[-2000:]
+    m, _ = clean()
+    for i in range(4):
+        ck = policy_io.load_member(out / f"member_{i}")
+        assert ck.env == "feenv" and ck.configs["ppo"] == CFG
+        # Not bit-identical: the 4-device program is compiled differently (one
+        # member per device), the last bits differ, and four updates of a
+        # chaotic rollout amplify them. The parameters stay close.
+        a = np.concatenate([np.ravel(x) for x in jax.tree_util.tree_leaves(member(m.params, i))])
+        b = np.concatenate([np.ravel(x) for x in jax.tree_util.tree_leaves(ck.params)])
+        assert np.linalg.norm(a - b) < 0.05 * np.linalg.norm(a), i
+    assert "steps/s" in text
