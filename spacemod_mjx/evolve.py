@@ -118,8 +118,8 @@ def config_from_dict(d: dict) -> EvolveConfig:
     return build(EvolveConfig, d)
 
 
-def load_config(run: Path) -> EvolveConfig:
-    """The configuration a run directory was made with, or RunError."""
+def _saved_config(run: Path) -> dict:
+    """RUN/config.json, checked to be of this format, or RunError."""
     path = Path(run) / "config.json"
     if not path.exists():
         raise RunError(f"{run}: not a run directory (no config.json)")
@@ -127,9 +127,16 @@ def load_config(run: Path) -> EvolveConfig:
         saved = json.loads(path.read_text())
     except json.JSONDecodeError:
         raise RunError(f"{path}: corrupted (not JSON)") from None
-    if saved.get("format") != RUN_FORMAT:
-        raise RunError(f"{run}: made by another version of spacemod (format {saved.get('format')!r}, "
-                       f"expected {RUN_FORMAT!r})")
+    if not isinstance(saved, dict) or saved.get("format") != RUN_FORMAT:
+        found = saved.get("format") if isinstance(saved, dict) else None
+        raise RunError(f"{run}: made by another version of spacemod (format {found!r}, expected {RUN_FORMAT!r})")
+    return saved
+
+
+def load_config(run: Path) -> EvolveConfig:
+    """The configuration a run directory was made with, or RunError."""
+    path = Path(run) / "config.json"
+    saved = _saved_config(run)
     try:
         return config_from_dict(saved["config"])
     except (KeyError, TypeError, ValueError) as e:
@@ -306,16 +313,7 @@ def _load_latest(run: Path, warn: Callable[[str], None]) -> State | None:
 
 
 def _check_resumable(run: Path, cfg: EvolveConfig) -> None:
-    path = run / "config.json"
-    if not path.exists():
-        raise RunError(f"{run}: not a run directory (no config.json)")
-    try:
-        saved = json.loads(path.read_text())
-    except json.JSONDecodeError:
-        raise RunError(f"{path}: corrupted (not JSON)") from None
-    if saved.get("format") != RUN_FORMAT:
-        raise RunError(f"{run}: made by another version of spacemod (format {saved.get('format')!r}, "
-                       f"expected {RUN_FORMAT!r})")
+    saved = _saved_config(run)
     want = json.loads(json.dumps(dataclasses.asdict(cfg)))
     have = saved.get("config", {})
     diff = _first_difference(have, want)
