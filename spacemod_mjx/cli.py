@@ -124,15 +124,24 @@ class Simulate:
         if horizon > MAX_SIMULATED_TIME:
             raise UserError(f"--steps {self.steps} simulates {horizon:g} s; at most {MAX_SIMULATED_TIME:g} s "
                             f"are supported (the reference-orbit phase is exact in float32 up to there)")
-        if self.policy not in ("zero", "random"):
-            if Path(self.policy).exists():
-                raise UserError(f"--policy {self.policy}: loading trained policies needs `spacemod train`, "
-                                f"which this version does not have yet; use zero or random")
-            raise UserError(f"--policy {self.policy!r}: expected zero, random or an existing policy directory")
         g = _load_genome(self.file, self.genome)
+        policy, morph, phys, task = self.policy, self.morphology, self.physics, self.task
+        if policy not in ("zero", "random"):
+            if not Path(policy).is_dir():
+                raise UserError(f"--policy {policy!r}: expected zero, random or an existing policy directory")
+            from spacemod_mjx.genome_json import to_json
+            from spacemod_mjx.policy_io import PolicyError, load_policy
+
+            try:
+                trained_for, configs, policy = load_policy(self.policy)
+            except PolicyError as e:
+                raise UserError(str(e)) from None
+            if to_json(trained_for) != to_json(g):
+                raise UserError(f"--policy {self.policy}: trained for another body than {self.file}")
+            # The policy only makes sense in the world it was trained in.
+            morph, phys, task = configs["morphology"], configs["physics"], configs["task"]
         _check_output(self.out)
-        report = simulate.simulate(g, self.env, self.policy, self.steps, self.seed, self.out,
-                                   self.morphology, self.physics, self.task)
+        report = simulate.simulate(g, self.env, policy, self.steps, self.seed, self.out, morph, phys, task)
         print(report)
         return 0
 

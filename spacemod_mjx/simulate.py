@@ -14,23 +14,29 @@ from spacemod_mjx.envs import pursuit
 from spacemod_mjx.io import atomic_write
 
 
-def trajectory(g: G.Genome, env: str, policy: str, steps: int, seed: int,
+def trajectory(g: G.Genome, env: str, policy, steps: int, seed: int,
                morph: MorphologyConfig = MorphologyConfig(), phys: PhysicsConfig = PhysicsConfig(),
                task: TaskConfig = TaskConfig()) -> dict:
     """Run the env for ``steps`` steps, ignoring episode ends; return the arrays
-    ``simulate`` writes (float64, ECI)."""
+    ``simulate`` writes (float64, ECI). ``policy`` is "zero", "random" or a
+    trained ``act(obs) -> action``."""
     e = pursuit.for_genome(env, g, task, phys, morph)
+    if callable(policy):          # a trained policy: act(obs) -> action
+        act = policy
+        chosen = lambda key, sim: act(e.observe(sim))
+    else:
+        chosen = rollout.POLICIES[policy]
 
     @jax.jit
     def run(key):
-        first, rec, _ = rollout.env_rollout(key, e, rollout.POLICIES[policy], steps)
+        first, rec, _ = rollout.env_rollout(key, e, chosen, steps)
         return first.pipeline_state.ref, rec
 
     ref, rec = run(jax.random.PRNGKey(seed))
     return rollout.to_eci_arrays(ref, rec, phys)
 
 
-def simulate(g: G.Genome, env: str, policy: str, steps: int, seed: int, out,
+def simulate(g: G.Genome, env: str, policy, steps: int, seed: int, out,
              morph: MorphologyConfig = MorphologyConfig(), phys: PhysicsConfig = PhysicsConfig(),
              task: TaskConfig = TaskConfig()) -> str:
     """Write ``out`` (.npz) atomically and return a one-paragraph report."""

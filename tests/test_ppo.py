@@ -153,6 +153,17 @@ def test_checkpoint_round_trip_and_eval_cli(tmp_path, capsys):
     assert cli.main(["eval", str(paths[1]), "--episodes", "4", "--json"]) == 0
     r = json.loads(capsys.readouterr().out)
     assert set(r) >= {"success_rate", "mean_return", "mean_fuel_used", "mean_capture_time"} and r["episodes"] == 4
+    # simulate --policy runs the trained policy, and only on its own body.
+    traj = tmp_path / "traj.npz"
+    genome_file = tmp_path / "g.json"
+    J.save(genome_file, gs[0])
+    assert cli.main(["simulate", str(genome_file), "--policy", str(paths[0]), "--steps", "2", "--out", str(traj)]) == 0
+    assert np.load(traj)["r_p"].shape == (3, 3)
+    other = tmp_path / "other.json"
+    J.save(other, gs[1])
+    capsys.readouterr()
+    assert cli.main(["simulate", str(other), "--policy", str(paths[0]), "--steps", "2", "--out", str(traj)]) == 2
+    assert "trained for another body" in capsys.readouterr().err
 
 
 def test_bad_checkpoints_are_one_line_errors(tmp_path, capsys):
