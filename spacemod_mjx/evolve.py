@@ -4,7 +4,8 @@ RUN/
   config.json          the resolved configuration and versions
   generations.jsonl    one record per evaluated individual
   checkpoints/         gen_NNNN.npz, one per generation, written atomically
-  best/                genome.json and robot.xml of the best individual so far
+  best/                genome.json, robot.xml and policy/ of the best individual so far
+  policies/<id>/       every trained policy (spacemod eval / simulate --policy read them)
   plots/fitness.png    best and mean fitness per generation (paper Fig. 7)
 
 A generation's randomness is ``fold_in(PRNGKey(seed), generation)``, so a
@@ -19,6 +20,7 @@ from __future__ import annotations
 import dataclasses
 import functools
 import json
+import shutil
 import time
 import zipfile
 from pathlib import Path
@@ -150,9 +152,21 @@ def ppo_evaluator(cfg: EvolveConfig, log: Callable[[str], None] = print):
     def evaluate(seed: int, genomes: Sequence[G.Genome]) -> "Evaluation":
         r = ppo.train(seed, list(genomes), cfg.env, cfg.ppo, cfg.task, cfg.physics, cfg.morphology, log=log)
         last = lambda a: np.array([row[np.isfinite(row)][-1] if np.isfinite(row).any() else np.nan for row in a])
+        configs = {"ppo": cfg.ppo, "task": cfg.task, "physics": cfg.physics, "morphology": cfg.morphology,
+                   "genome": cfg.genome}
+
+        def save(folder: Path, ids: Sequence[int]) -> None:
+            from spacemod_mjx import policy_io
+
+            host = jax.device_get(r.members)
+            for i, ident in enumerate(ids):
+                take = lambda t: jax.tree_util.tree_map(lambda x: x[i], t)
+                policy_io.save_member(folder / str(ident), genomes[i], cfg.env, configs, take(host.params),
+                                      take(host.normalizer), float(r.F[i]), bool(r.failed[i]))
+
         return Evaluation(F=np.asarray(r.F, np.float64), success_rate=last(r.curves["success_rate"]),
                           fuel_used=last(r.curves["fuel_used"]),
-                          train_seconds=np.full(len(genomes), r.wall / len(genomes)))
+                          train_seconds=np.full(len(genomes), r.wall / len(genomes)), save=save)
     return evaluate
 
 
@@ -164,6 +178,8 @@ class Evaluation:
     success_rate: np.ndarray
     fuel_used: np.ndarray
     train_seconds: np.ndarray
+    save: Callable[[Path, Sequence[int]], None] | None = None
+    """save(folder, ids): write each individual's trained policy to folder/<id>/."""
 
 
 Evaluator = Callable[[int, Sequence[G.Genome]], Evaluation]
@@ -207,16 +223,26 @@ def _score(genomes: Sequence[G.Genome], ev: Evaluation, cfg: EvolveConfig):
     return outer_loop.Scores(np.asarray(ma), np.asarray(obj)), m
 
 
-def _evaluate(genomes, seed: int, evaluator: Evaluator, cfg: EvolveConfig, cache: dict) -> Evaluation:
-    """Run the inner loop, reusing cached designs when ``dedupe`` is on."""
+_NUMBERS = ("F", "success_rate", "fuel_used", "train_seconds")
+
+
+def _evaluate(genomes, ids, seed: int, evaluator: Evaluator, cfg: EvolveConfig, cache: dict,
+              policies: Path) -> Evaluation:
+    """Run the inner loop (reusing cached designs when ``dedupe`` is on) and
+    save the trained policies under ``policies/<id>/``."""
     if not cfg.dedupe:
-        return evaluator(seed, genomes)
+        ev = evaluator(seed, genomes)
+        if ev.save is not None:
+            ev.save(policies, [int(i) for i in ids])
+        return ev
     keys = [canonical.canonical_hash(g) for g in genomes]
     todo = [i for i, k in enumerate(keys) if k not in cache]
     if todo:
         fresh = evaluator(seed, [genomes[i] for i in todo])
+        if fresh.save is not None:
+            fresh.save(policies, [int(ids[i]) for i in todo])
         for j, i in enumerate(todo):
-            cache[keys[i]] = tuple(float(getattr(fresh, f.name)[j]) for f in dataclasses.fields(Evaluation))
+            cache[keys[i]] = tuple(float(getattr(fresh, name)[j]) for name in _NUMBERS)
     rows = np.array([cache[k] for k in keys], dtype=np.float64).reshape(len(keys), -1)
     return Evaluation(*(rows[:, c] for c in range(rows.shape[1])))
 
@@ -340,6 +366,25 @@ def _write_best(run: Path, state: State, cfg: EvolveConfig) -> None:
     genome_json.save(run / "best" / "genome.json", g, name=f"id-{int(state.ids[best])}")
     atomic_write_text(run / "best" / "robot.xml", mjcf.standalone_xml(g, cfg.morphology, cfg.physics,
                                                                        name=f"best-id-{int(state.ids[best])}"))
+    source = run / "policies" / str(int(state.ids[best]))
+    if source.is_dir():
+        _replace_dir(source, run / "best" / "policy")
+
+
+def _replace_dir(source: Path, dest: Path) -> None:
+    """Copy a folder over ``dest`` so that ``dest`` is always whole (copy, then rename)."""
+    import tempfile
+
+    tmp = Path(tempfile.mkdtemp(prefix=f".{dest.name}.", dir=dest.parent))
+    shutil.copytree(source, tmp / "x")
+    if dest.exists():
+        old = Path(tempfile.mkdtemp(prefix=f".{dest.name}.old.", dir=dest.parent))
+        dest.rename(old / "x")
+        (tmp / "x").rename(dest)
+        shutil.rmtree(old, ignore_errors=True)
+    else:
+        (tmp / "x").rename(dest)
+    shutil.rmtree(tmp, ignore_errors=True)
 
 
 def plot_fitness(run: Path, records: list[dict], population_history: list[tuple[int, np.ndarray]]) -> None:
@@ -412,6 +457,8 @@ def run(cfg: EvolveConfig, out, evaluator: Evaluator, resume: bool = False,
         _check_resumable(out, cfg)
         for stale in out.rglob(".*.tmp"):   # left by a kill during an atomic write
             stale.unlink()
+        for stale in [*out.glob("best/.*"), *out.glob("policies/.*")]:
+            shutil.rmtree(stale, ignore_errors=True)
         state = _load_latest(out, log)
     else:
         if out.exists() and any(out.iterdir()):
@@ -430,9 +477,9 @@ def run(cfg: EvolveConfig, out, evaluator: Evaluator, resume: bool = False,
         if not bool(np.all(np.asarray(ok))):
             raise RunError("could not draw a valid initial population")
         genomes = _unstack(jax.tree_util.tree_map(np.asarray, pop))
-        ev = _evaluate(genomes, cfg.seed * 1_000_003, evaluator, cfg, cache)
-        scores, metrics = _score(genomes, ev, cfg)
         ids = np.arange(cfg.population)
+        ev = _evaluate(genomes, ids, cfg.seed * 1_000_003, evaluator, cfg, cache, out / "policies")
+        scores, metrics = _score(genomes, ev, cfg)
         records = _records(0, ids, np.full((cfg.population, 2), -1), genomes, scores, metrics, ev)
         state = State(0, cfg.population, ids, _stack(genomes), scores, records)
         _commit(out, state, cfg, log, started)
@@ -448,9 +495,9 @@ def run(cfg: EvolveConfig, out, evaluator: Evaluator, resume: bool = False,
             raise RunError(f"generation {g}: breeding found no valid child within "
                            f"{cfg.operators.max_attempts} attempts")
         kid_genomes = _unstack(jax.tree_util.tree_map(np.asarray, kids))
-        ev = _evaluate(kid_genomes, cfg.seed * 1_000_003 + g, evaluator, cfg, cache)
-        kid_scores, metrics = _score(kid_genomes, ev, cfg)
         kid_ids = state.next_id + np.arange(cfg.children)
+        ev = _evaluate(kid_genomes, kid_ids, cfg.seed * 1_000_003 + g, evaluator, cfg, cache, out / "policies")
+        kid_scores, metrics = _score(kid_genomes, ev, cfg)
         parent_ids = np.where(np.asarray(parents) >= 0, state.ids[np.clip(np.asarray(parents), 0, None)], -1)
         new_pop, new_scores, kept = replace(pop, scores, kids, jax.tree_util.tree_map(jnp.asarray, kid_scores))
         pool_ids = np.concatenate([state.ids, kid_ids])
