@@ -32,7 +32,7 @@ import jax.numpy as jnp
 import numpy as np
 import optax
 from brax.envs.base import Env, State
-from brax.training import acting, gradients, types as btypes
+from brax.training import acting, gradients
 from brax.training.acme import running_statistics, specs
 from brax.training.agents.ppo import losses as ppo_losses
 from brax.training.agents.ppo import networks as ppo_networks

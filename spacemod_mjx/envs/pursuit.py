@@ -32,8 +32,6 @@ the differential gravity depends on.
 
 from __future__ import annotations
 
-import dataclasses
-
 import jax
 import jax.numpy as jnp
 from brax.envs.base import Env, State
