@@ -35,12 +35,23 @@ def build(population: int, seed: int = 0, phys: PhysicsConfig = PhysicsConfig(),
 
 
 def rollout_fn(in_axes, data, phys: PhysicsConfig, fleeing: bool, steps: int):
-    """jit: (keys [P, N], model, bodies) -> (final states [P, N], any_nan [])."""
+    """jit: (keys [P, N], model, bodies) -> (final rho [P, N, 3], all finite [P, N]).
+
+    Nothing is recorded per step, so long stress runs (10^4 steps) fit in memory;
+    finiteness is checked on the whole state after every control interval.
+    """
     def one_env(key, model, body):
         k0, k1 = jax.random.split(key)
         state = scenario.initial_state(k0, data, phys)
-        final, rec = rollout.rollout(k1, model, body, phys, fleeing, state, rollout.random_policy, steps)
-        finite = jnp.all(jnp.stack([jnp.all(jnp.isfinite(x)) for x in jax.tree_util.tree_leaves(rec)]))
+
+        def one(carry, k):
+            state, finite = carry
+            state, _ = physics.control_step(model, body, phys, fleeing, state,
+                                            rollout.random_policy(k, state))
+            ok = jnp.all(jnp.stack([jnp.all(jnp.isfinite(x)) for x in jax.tree_util.tree_leaves(state)]))
+            return (state, finite & ok), None
+
+        (final, finite), _ = jax.lax.scan(one, (state, jnp.bool_(True)), jax.random.split(k1, steps))
         return final.pursuer.rho, finite
 
     per_body = jax.vmap(one_env, in_axes=(0, None, None))
@@ -64,7 +75,8 @@ def env_throughput(population: int, envs: int, steps: int, seed: int = 0, repeat
         rho, finite = fn(keys, model, bodies)
         jax.block_until_ready(rho)
         times.append(time.perf_counter() - t0)
-    best = min(times)
+    # repeats=0 (long stress runs) times the first call, compilation included.
+    best = min(times) if times else compile_s
     return {
         "population": population, "envs": envs, "control_steps": steps,
         "env_steps_per_s": population * envs * steps / best,

@@ -194,7 +194,11 @@ def test_energy_and_angular_momentum_conserved():
         worst_e = max(worst_e, np.abs(e / e[0] - 1).max())
         worst_h = max(worst_h, (np.linalg.norm(h - h[0], axis=1) / np.linalg.norm(h[0])).max())
     print(f"max relative drift over one orbit: energy {worst_e:.2e}, |h| {worst_h:.2e}")
-    assert worst_e < 3e-9 and worst_h < 3e-9  # measured 9e-10, 5e-10; plain float32 1e-7
+    # Measured 9e-10 and 5e-10 on the CPU; 1.1e-8 and 5.7e-9 on an H200, whose
+    # float32 transcendentals and fused multiply-adds round differently (the
+    # same run is still within 0.2 m of float64 there). Plain float32 gives 1e-7.
+    bound = 3e-9 if jax.default_backend() == "cpu" else 3e-8
+    assert worst_e < bound and worst_h < bound
 
     # Negative control: RK4 with the field frozen over the step (what MJX's
     # RK4 does with xfrc_applied) must fail the same bound.
@@ -207,7 +211,7 @@ def test_energy_and_angular_momentum_conserved():
     s = jax.jit(lambda s: jax.lax.scan(frozen, s, jnp.arange(CHUNK * N_CHUNKS))[0])(O.from_eci(ref, 0.0, r, v))
     e, _ = _energy_h(*O.to_eci(ref, T_END, s))
     e0, _ = _energy_h(r, v)
-    assert abs(e / e0 - 1) > 1e3 * 3e-9  # measured 1.4e-3
+    assert abs(e / e0 - 1) > 1e3 * bound  # measured 1.4e-3
 
 
 def test_jit_vmap_batch_of_8():
