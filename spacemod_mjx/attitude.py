@@ -43,15 +43,42 @@ def quat_to_mat(q):
     ])
 
 
+def mat_to_quat(m):
+    """Unit quaternion of a rotation matrix: [3, 3] -> [4] with w >= 0.
+
+    Shepperd's method: the largest of w, x, y, z is taken from the diagonal and
+    the others from off-diagonal sums, so no branch divides by a small number.
+    """
+    t = jnp.trace(m)
+    cands = jnp.stack([
+        jnp.array([1 + t, m[2, 1] - m[1, 2], m[0, 2] - m[2, 0], m[1, 0] - m[0, 1]]),
+        jnp.array([m[2, 1] - m[1, 2], 1 + 2 * m[0, 0] - t, m[0, 1] + m[1, 0], m[0, 2] + m[2, 0]]),
+        jnp.array([m[0, 2] - m[2, 0], m[0, 1] + m[1, 0], 1 + 2 * m[1, 1] - t, m[1, 2] + m[2, 1]]),
+        jnp.array([m[1, 0] - m[0, 1], m[0, 2] + m[2, 0], m[1, 2] + m[2, 1], 1 + 2 * m[2, 2] - t]),
+    ])
+    q = cands[jnp.argmax(jnp.array([t, m[0, 0], m[1, 1], m[2, 2]]))]
+    q = q / jnp.linalg.norm(q)
+    return jnp.where(q[0] < 0, -q, q)
+
+
 def axis_angle(axis, angle):
     """Quaternion of a rotation by ``angle`` about unit ``axis``: [3], [] -> [4]."""
     half = 0.5 * angle
     return jnp.concatenate([jnp.cos(half)[None], jnp.sin(half) * axis])
 
 
+def mv(m, v):
+    """Matrix [..., k, n] times vector [n] -> [..., k], as products and sums.
+
+    Not ``@``: on a GPU XLA may run a float32 dot at TF32 precision (about
+    1e-3 relative), which would blur every rotation of the dynamics.
+    """
+    return jnp.sum(m * v, axis=-1)
+
+
 def rotate(q, v):
     """Body vector -> world vector: [4], [3] -> [3]."""
-    return quat_to_mat(q) @ v
+    return mv(quat_to_mat(q), v)
 
 
 def attitude_error(q, q_target):
@@ -64,10 +91,11 @@ def attitude_error(q, q_target):
     return 2.0 * e[1:]
 
 
-def pd_torque(q, w, q_target, inertia, bandwidth, torque_limit, dt):
+def pd_torque(q, w, q_target, inertia, bandwidth, torque_limit, dt, w_target=None):
     """Reaction-wheel torque of a critically damped PD law, saturated per axis.
 
-    q: [4], w: [3] body rates, inertia: [3, 3] body-frame inertia, bandwidth:
+    q: [4], w: [3] body rates, w_target: [3] the target's rates in body axes
+    (zero if None; the damping acts on w - w_target), inertia: [3, 3] body-frame inertia, bandwidth:
     [] natural frequency (rad/s), torque_limit: [] N m per axis, dt: [] the
     step the torque will be held for. Gains scale with the inertia so every
     body gets the same closed-loop response. The damping acts on the rate at
@@ -75,8 +103,9 @@ def pd_torque(q, w, q_target, inertia, bandwidth, torque_limit, dt):
     which keeps it stable for bandwidth * dt beyond 1.
     Returns [3] body-frame torque.
     """
-    w_end = w / (1.0 + 2.0 * bandwidth * dt)
-    demand = -inertia @ (bandwidth ** 2 * attitude_error(q, q_target) + 2.0 * bandwidth * w_end)
+    w_rel = w if w_target is None else w - w_target
+    w_end = w_rel / (1.0 + 2.0 * bandwidth * dt)
+    demand = -mv(inertia, bandwidth ** 2 * attitude_error(q, q_target) + 2.0 * bandwidth * w_end)
     return jnp.clip(demand, -torque_limit, torque_limit)
 
 
@@ -99,15 +128,15 @@ def rotation_step(q, w, torque, moments, axes, dt, substeps: int = 1):
     rotation split into exact principal-axis rotations (1/2, 2/2, 3, 2/2,
     1/2), kick. Returns (q, w).
     """
-    l_p = axes.T @ w * moments          # angular momentum, principal coordinates
+    l_p = mv(axes.T, w) * moments         # angular momentum, principal coordinates
     h = dt / substeps
-    kick = 0.5 * h * (axes.T @ torque)
+    kick = 0.5 * h * mv(axes.T, torque)
     def one(carry, _):
         return _kick_drift_kick(*carry, kick, moments, axes, h), None
 
     (q, l_p), _ = jax.lax.scan(one, (q, l_p), None, length=substeps)
     q = q / jnp.linalg.norm(q)
-    return q, axes @ (l_p / moments)
+    return q, mv(axes, l_p / moments)
 
 
 def _kick_drift_kick(q, l_p, kick, moments, axes, dt):
@@ -118,7 +147,7 @@ def _kick_drift_kick(q, l_p, kick, moments, axes, dt):
         i, h = axis_and_h
         e = jax.nn.one_hot(i, 3, dtype=q.dtype)
         theta = l_p[i] / moments[i] * h
-        q = quat_mul(q, axis_angle(axes @ e, theta))
+        q = quat_mul(q, axis_angle(mv(axes, e), theta))
         # The body turns by theta about e_i, so its momentum components turn by -theta.
         c, s = jnp.cos(theta), jnp.sin(theta)
         j, k = (i + 1) % 3, (i + 2) % 3

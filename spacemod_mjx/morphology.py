@@ -56,7 +56,7 @@ def mass_properties(g: G.Genome, cfg: MorphologyConfig = MorphologyConfig()) -> 
     com = jnp.sum(x, axis=0) / n
     r = jnp.where(live[:, None], x - com, 0.0)
     own = k * cfg.module_edge ** 2 / 6.0  # a solid cube about its own centre
-    parallel = k * (jnp.sum(r * r) * jnp.eye(3) - r.T @ r)
+    parallel = k * (jnp.sum(r * r) * jnp.eye(3) - jnp.sum(r[:, :, None] * r[:, None, :], 0))
     inertia = n * own * jnp.eye(3) + parallel
     return MassProperties(mass=n * k, com=com, inertia=inertia)
 

@@ -254,6 +254,16 @@ def position(ref: ReferenceOrbit, t) -> jax.Array:
     return ref.radius * direction(ref, t)
 
 
+def lvlh(ref: ReferenceOrbit, t) -> jax.Array:
+    """The reference point's local frame at t: [3, 3], rows radial, along-track
+    and orbit normal (ECI unit vectors). It turns at the mean motion about the
+    normal, so the Clohessy-Wiltshire relative motion is the same in it for
+    every orbit plane."""
+    radial = direction(ref, t)
+    normal = jnp.cross(ref.e1, ref.e2)
+    return jnp.stack([radial, jnp.cross(normal, radial), normal])
+
+
 def velocity(ref: ReferenceOrbit, t) -> jax.Array:
     """dr_P/dt (t): [3] m/s, ECI, float32."""
     th = phase(ref, t)

@@ -81,7 +81,8 @@ class SimState:
     ref: the reference orbit (the evader's initial circular orbit).
     pursuer, evader: orbit.RelState relative to the reference point.
     q: [4] robot attitude (body to inertial); w: [3] body rates, rad/s.
-    q_target: [4] attitude the wheels hold.
+    q_target: [4] attitude the wheels hold, relative to the guidance frame
+    (identity: body axes along the frame's axes; see :func:`attitude_target`).
     impulse: [] N s of propellant impulse spent.
     evader_impulse: [] N s the evader has spent.
     data: mjx.Data of the robot template (only its actuator inputs and the
@@ -131,21 +132,51 @@ def separation(state: SimState):
     return jnp.linalg.norm(relative_position(state))
 
 
+def to_local(ref: orbit.ReferenceOrbit, t, rho, v):
+    """ECI relative position and velocity [3], [3] -> the local frame at t
+    (``orbit.lvlh``), velocity as seen in that turning frame."""
+    frame = orbit.lvlh(ref, t)
+    return attitude.mv(frame, rho), attitude.mv(frame, v - jnp.cross(ref.mean_motion * frame[2], rho))
+
+
+def local_relative_state(state: SimState, phys: PhysicsConfig):
+    """Pursuer minus evader in the local frame: (position [3] m, velocity [3] m/s)."""
+    t = state.steps.astype(jnp.float32) * phys.control_interval
+    return to_local(state.ref, t, relative_position(state), relative_velocity(state))
+
+
 def fuel_used_kg(state: SimState, phys: PhysicsConfig = PhysicsConfig()):
     return state.impulse / (phys.specific_impulse * orbit.G0)
 
 
-def throttles(body: Body, q, demand):
-    """Allocate an inertial force demand to the thrusters: [M] in [0, 1].
+def guidance_frame(ref: orbit.ReferenceOrbit, t, phys: PhysicsConfig):
+    """Axes of the demand and of the attitude target at t: [3, 3] rows, ECI."""
+    if phys.guidance_frame == "lvlh":
+        return orbit.lvlh(ref, t)
+    return jnp.eye(3)
 
-    demand: [3] in [-1, 1] per inertial axis, a fraction of what the body can
-    push along that axis. It is turned into body axes with the current attitude;
-    every thruster whose push direction has a positive share of the demand
-    fires at that share, so along each signed body axis the force is the
-    demand times the force available there.
+
+def attitude_target(state: SimState, t, phys: PhysicsConfig):
+    """Attitude the wheels hold at t, and its rate in ECI: ([4], [3] rad/s)."""
+    frame = guidance_frame(state.ref, t, phys)
+    q = attitude.quat_mul(attitude.mat_to_quat(frame.T), state.q_target)
+    rate = state.ref.mean_motion * frame[2] if phys.guidance_frame == "lvlh" else jnp.zeros(3)
+    return q, rate
+
+
+def throttles(body: Body, q, demand, frame=None):
+    """Allocate a force demand to the thrusters: [M] in [0, 1].
+
+    demand: [3] in [-1, 1] per axis of ``frame`` ([3, 3] rows in ECI; the
+    inertial axes if None), a fraction of what the body can push along that
+    axis. It is turned into body axes with the current attitude; every thruster
+    whose push direction has a positive share of the demand fires at that
+    share, so along each signed body axis the force is the demand times the
+    force available there.
     """
-    d_body = attitude.quat_to_mat(q).T @ jnp.clip(demand, -1.0, 1.0)
-    return jnp.clip(body.push @ d_body, 0.0, 1.0)
+    d = jnp.clip(demand, -1.0, 1.0)
+    d_body = attitude.mv(attitude.quat_to_mat(q).T, d if frame is None else attitude.mv(frame.T, d))
+    return jnp.clip(attitude.mv(body.push, d_body), 0.0, 1.0)
 
 
 def _pin(data: mjx.Data, q, w, ctrl) -> mjx.Data:
@@ -169,11 +200,12 @@ def _translate(ref, t, s: orbit.RelState, accel, h, gravity: bool) -> orbit.RelS
     return s.replace(rho=s.rho + s.v * h + 0.5 * accel * h * h, v=s.v + accel * h)
 
 
-def _wheels(body: Body, phys: PhysicsConfig, state: SimState, h):
+def _wheels(body: Body, phys: PhysicsConfig, state: SimState, q_t, rate_t, h):
     if not phys.attitude_control:
         return jnp.zeros(3)
-    return attitude.pd_torque(state.q, state.w, state.q_target, body.inertia,
-                              phys.attitude_bandwidth, phys.wheel_torque, h)
+    w_t = attitude.mv(attitude.quat_to_mat(state.q).T, rate_t)
+    return attitude.pd_torque(state.q, state.w, q_t, body.inertia,
+                              phys.attitude_bandwidth, phys.wheel_torque, h, w_t)
 
 
 def _fuel_scale(body: Body, state: SimState, request):
@@ -182,22 +214,24 @@ def _fuel_scale(body: Body, state: SimState, request):
     return jnp.where(request > 0, jnp.minimum(1.0, remaining / jnp.maximum(request, 1e-12)), 0.0)
 
 
-def _forces(model: mjx.Model, body: Body, phys: PhysicsConfig, state: SimState, h, demand, burning):
+def _forces(model: mjx.Model, body: Body, phys: PhysicsConfig, state: SimState, t, h, demand, burning):
     """Net force [3] (inertial, N), body torque [3] (N m), impulse spent [] (N s)
-    and the updated mjx.Data, for one substep of length h."""
+    and the updated mjx.Data, for one substep of length h starting at t."""
     if phys.dynamics == "paper":
+        frame = guidance_frame(state.ref, t, phys)
         bound = jnp.maximum(body.axis_force[0::2], body.axis_force[1::2])
-        force = jnp.where(burning, jnp.clip(demand, -1.0, 1.0) * bound, 0.0)
+        force = jnp.where(burning, attitude.mv(frame.T, jnp.clip(demand, -1.0, 1.0) * bound), 0.0)
         request = jnp.linalg.norm(force) * h
         scale = _fuel_scale(body, state, request)
         return force * scale, jnp.zeros(3), scale * request, state.data
-    wheels = _wheels(body, phys, state, h)
+    q_t, rate_t = attitude_target(state, t, phys)
+    wheels = _wheels(body, phys, state, q_t, rate_t, h)
     if not burning:
         # Only the wheels act: their torque is the actuator input itself, so the
         # coast needs no MJX call.
         return jnp.zeros(3), wheels, 0.0, state.data
-    u = throttles(body, state.q, demand)
-    error = jnp.linalg.norm(attitude.attitude_error(state.q, state.q_target))
+    u = throttles(body, state.q, demand, guidance_frame(state.ref, t, phys))
+    error = jnp.linalg.norm(attitude.attitude_error(state.q, q_t))
     u = jnp.where(error > phys.thrust_inhibit_angle, 0.0, u)
     request = jnp.sum(u) * body.thrust * h
     scale = _fuel_scale(body, state, request)
@@ -212,7 +246,7 @@ def _substep(model: mjx.Model, body: Body, phys: PhysicsConfig, fleeing: bool,
 
     Returns (state, (impulse [], force * h [3] inertial, rate [])).
     """
-    force, torque, spent, data = _forces(model, body, phys, state, h, demand, burning)
+    force, torque, spent, data = _forces(model, body, phys, state, t, h, demand, burning)
     q, w = state.q, state.w
     if phys.dynamics != "paper":
         q, w = attitude.rotation_step(q, w, torque, body.moments, body.axes, h,
@@ -228,7 +262,8 @@ def _substep(model: mjx.Model, body: Body, phys: PhysicsConfig, fleeing: bool,
 
 def control_step(model: mjx.Model, body: Body, phys: PhysicsConfig, fleeing: bool,
                  state: SimState, demand) -> tuple[SimState, StepInfo]:
-    """One interval p: burn_time under ``demand`` ([3] in [-1, 1]), then coast.
+    """One interval p: burn_time under ``demand`` ([3] in [-1, 1] along the
+    guidance frame's axes, see :func:`throttles`), then coast.
 
     ``fleeing`` (static) makes the evader thrust away from the pursuer during
     its own burn, as in MEEnv.

@@ -20,7 +20,7 @@ import jax
 import jax.numpy as jnp
 from spacemod_mjx._mjx import mjx
 
-from spacemod_mjx import orbit
+from spacemod_mjx import attitude, orbit, physics
 from spacemod_mjx.config import PhysicsConfig
 from spacemod_mjx.physics import SimState
 
@@ -54,10 +54,13 @@ def initial_state(key, data: mjx.Data, phys: PhysicsConfig = PhysicsConfig(),
         v = jnp.zeros(3)
     else:
         raise ValueError(f"velocity must be 'drift_free' or 'match', got {velocity!r}")
-    return SimState(
+    state = SimState(
         steps=jnp.array(0, jnp.int32), ref=ref,
         pursuer=orbit.rel_state(rho, v), evader=orbit.rel_state(jnp.zeros(3), jnp.zeros(3)),
         q=IDENTITY, w=jnp.zeros(3), q_target=IDENTITY, impulse=jnp.array(0.0, jnp.float32),
         evader_impulse=jnp.array(0.0, jnp.float32),
         data=data,
     )
+    # The body starts on its attitude target, turning with it.
+    q, rate = physics.attitude_target(state, 0.0, phys)
+    return state.replace(q=q, w=attitude.mv(attitude.quat_to_mat(q).T, rate))

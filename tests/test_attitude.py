@@ -98,3 +98,14 @@ def test_quaternion_helpers():
     assert np.allclose(np.asarray(A.rotate(q, jnp.array([1.0, 0, 0]))), [0, 1, 0], atol=1e-6)
     p = A.quat_mul(q, A.quat_conj(q))
     assert np.allclose(np.asarray(p), [1, 0, 0, 0], atol=1e-6)
+
+
+def test_mat_to_quat_inverts_quat_to_mat():
+    rng = np.random.default_rng(3)
+    qs = rng.normal(size=(200, 4))
+    qs[:4] = np.eye(4)  # every branch of Shepperd's method
+    qs[4:8] = np.eye(4) + 1e-3
+    qs /= np.linalg.norm(qs, axis=1, keepdims=True)
+    got = np.asarray(jax.vmap(lambda q: A.mat_to_quat(A.quat_to_mat(q)))(jnp.asarray(qs, jnp.float32)))
+    assert (got[:, 0] >= 0).all()
+    assert np.abs(np.abs(np.sum(got * qs, axis=1)) - 1).max() < 1e-6  # the same rotation (q ~ -q)

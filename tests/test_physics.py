@@ -15,7 +15,9 @@ from spacemod_mjx.config import MorphologyConfig, PhysicsConfig
 
 from conftest import GENOMES
 
-PHYS = PhysicsConfig()
+# The reference checks below are in inertial axes; the LVLH guidance frame has its own tests.
+PHYS = PhysicsConfig(guidance_frame="inertial")
+LVLH = PhysicsConfig()
 ORBIT_STEPS = 58            # 5,800 s: one period at R is 5,794 s
 LEVER = {"format": J.FORMAT, "name": "lever", "modules": [
     {"type": "control"}, {"type": "auxiliary", "parent": 0, "face": "-x"},
@@ -144,3 +146,34 @@ def test_random_actions_stay_finite():
     _, rec = run(PHYS, demands)
     for leaf in jax.tree_util.tree_leaves(rec):
         assert np.isfinite(np.asarray(leaf)).all()
+
+
+def test_lvlh_demand_pushes_along_the_local_axes():
+    # Gravity off: a full radial demand gives the analytic delta-v along the
+    # reference point's radial direction at the burn (it turns 0.01 rad in 10 s).
+    phys = dataclasses.replace(LVLH, gravity=False)
+    start, rec = run(phys, np.array([[1.0, 0.0, 0.0]]))
+    _, _, body, _ = bodies()
+    ref = jax.tree_util.tree_map(lambda x: x[1], start.ref)
+    dv = np.asarray(rec.pursuer.v[1, 1] - rec.pursuer.v[1, 0])
+    frame = np.asarray(orbit.lvlh(ref, 0.5 * PHYS.burn_time))
+    want = 50.0 * PHYS.burn_time / float(body.mass[1])
+    # Within 1e-3 rad: the wheels track the turning frame with a small lag.
+    assert np.allclose(frame @ dv, [want, 0.0, 0.0], atol=1e-3 * want)
+
+
+def test_lvlh_attitude_is_held_through_an_orbit_of_burns():
+    # The cross turns with the local frame for one orbit, firing every interval.
+    start, rec = run(LVLH, np.tile([1.0, 1.0, 0.0], (ORBIT_STEPS, 1)))
+    i = 1
+    state = jax.tree_util.tree_map(lambda x: x[i], start)
+    worst = 0.0
+    for k in range(ORBIT_STEPS + 1):
+        q_t, _ = physics.attitude_target(state, k * PHYS.control_interval, LVLH)
+        worst = max(worst, float(np.linalg.norm(np.asarray(attitude.attitude_error(rec.q[i, k], q_t)))))
+    print(f"largest LVLH attitude error over the orbit: {worst:.2e} rad")
+    assert worst < 1e-3, worst
+    # Until the tank ran dry the burns were delivered in full (no interlock cuts).
+    budget = float(bodies()[2].impulse_budget[i])
+    full = 2 * 50.0 * PHYS.burn_time
+    assert float(rec.impulse[i, 4]) == pytest.approx(min(4 * full, budget), rel=1e-5)
