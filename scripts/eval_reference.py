@@ -27,7 +27,7 @@ if __name__ == "__main__":
     p.add_argument("--out", type=Path, default=None)
     a = p.parse_args()
     rows = []
-    print("| body | env | dynamics | success | fuel used (kg, mean) | tank (kg) | median time to success (s) |")
+    print("| body | env | dynamics | success | fuel used (kg, mean) | tank (kg) | mean time to success (s) |")
     print("| --- | --- | --- | --- | --- | --- | --- |")
     for body, path in BODIES.items():
         g = genome_json.load(path)
@@ -38,8 +38,8 @@ if __name__ == "__main__":
                 r = reference.evaluate(env, a.episodes, a.seed)
                 r.update(body=body, env=env_name, dynamics=mode, seconds=time.perf_counter() - start)
                 rows.append(r)
-                t = r["time_to_success_s_median"]
-                print(f"| {body} | {env_name} | {mode} | {r['success_rate']:.0%} | {r['fuel_used_kg_mean']:.2f} "
+                t = r["mean_capture_time"]
+                print(f"| {body} | {env_name} | {mode} | {r['success_rate']:.0%} | {r['mean_fuel_used']:.2f} "
                       f"| {r['tank_kg']:.2f} | {'-' if t is None else f'{t:.0f}'} |", flush=True)
     if a.out:
         a.out.parent.mkdir(parents=True, exist_ok=True)

@@ -14,6 +14,8 @@ import json
 import time
 from pathlib import Path
 
+import jax
+
 from spacemod_mjx import genome_json, policy_io, ppo
 from spacemod_mjx.config import GenomeConfig, MorphologyConfig, PhysicsConfig, PPOConfig, TaskConfig
 from spacemod_mjx.envs import pursuit
@@ -28,12 +30,15 @@ if __name__ == "__main__":
     p.add_argument("--episodes", type=int, default=256)
     p.add_argument("--out", type=Path, required=True)
     p.add_argument("--ppo", type=json.loads, default={}, help='PPOConfig overrides as JSON, e.g. \'{"num_envs": 128}\'')
+    p.add_argument("--task", type=json.loads, default={}, help="TaskConfig overrides as JSON")
+    p.add_argument("--physics", type=json.loads, default={}, help="PhysicsConfig overrides as JSON")
     p.add_argument("--hang-dump", type=float, default=0, help="dump stacks and exit after this many s (0: off)")
     a = p.parse_args()
     if a.hang_dump:
         faulthandler.dump_traceback_later(a.hang_dump, exit=True)
     cfg = PPOConfig(**{**a.ppo, "total_steps": a.steps})
-    task, phys, morph, gcfg = TaskConfig(), PhysicsConfig(), MorphologyConfig(), GenomeConfig()
+    task, phys = TaskConfig(**a.task), PhysicsConfig(**a.physics)
+    morph, gcfg = MorphologyConfig(), GenomeConfig()
     gs = [genome_json.load(g, gcfg) for g in a.genomes]
     res = ppo.train(a.seed, gs, a.env, cfg, task, phys, morph)
     print(f"trained {len(gs)} member(s) in {res.wall:.0f} s; F = {res.F}")
@@ -50,6 +55,9 @@ if __name__ == "__main__":
         print(json.dumps(r))
     atomic_write_text(a.out / "eval.json", json.dumps({
         "command": "python scripts/train_ppo.py " + " ".join(map(str, a.genomes)) +
-                   f" --env {a.env} --steps {a.steps} --seed {a.seed} --episodes {a.episodes}",
-        "ppo": dataclasses.asdict(cfg), "train_wall_s": res.wall, "F": [float(x) for x in res.F],
+                   f" --env {a.env} --steps {a.steps} --seed {a.seed} --episodes {a.episodes}"
+                   + "".join(f" --{k} '{json.dumps(v)}'" for k, v in
+                             (("ppo", a.ppo), ("task", a.task), ("physics", a.physics)) if v),
+        "ppo": dataclasses.asdict(cfg), "task": dataclasses.asdict(task),
+        "physics": dataclasses.asdict(phys), "device": str(jax.devices()[0].device_kind), "train_wall_s": res.wall, "F": [float(x) for x in res.F],
         "eval": rows}, indent=1))

@@ -90,6 +90,14 @@ class PhysicsConfig:
     attitude held by reaction wheels. "paper": translation only, per-axis bound
     T_s * max(q+, q-), as in the paper."""
 
+    guidance_frame: str = "lvlh"
+    """Axes of the thrust demand and of the attitude the wheels hold. "lvlh":
+    the reference point's radial / along-track / orbit-normal frame, turning
+    once per orbit, the usual choice for rendezvous: the relative motion looks
+    the same in it for every orbit plane, and a body whose thrusters point only
+    some ways keeps them pointing the same way relative to the orbit. "inertial":
+    fixed ECI axes (used by the physics tests)."""
+
     orbit_radius: float = 6_971_393.0
     """R in Table 1, m: radius of the evader's circular orbit (about 600 km altitude)."""
 
@@ -165,6 +173,8 @@ class PhysicsConfig:
     def __post_init__(self):
         if self.dynamics not in ("rigid", "paper"):
             raise ValueError(f"dynamics must be 'rigid' or 'paper', got {self.dynamics!r}")
+        if self.guidance_frame not in ("lvlh", "inertial"):
+            raise ValueError(f"guidance_frame must be 'lvlh' or 'inertial', got {self.guidance_frame!r}")
         for name in ("orbit_radius", "control_interval", "specific_impulse", "evader_mass",
                      "evader_radius", "attitude_bandwidth"):
             if not getattr(self, name) > 0:
@@ -207,15 +217,53 @@ class TaskConfig:
     """r_b (paper eq. 18)."""
 
     w_distance: float = 2e-3
-    """omega_1 per metre of closing (Delta d). Not in the paper. Closing the whole
-    50 km then earns about 100, the same as the success bonus, so the shaping
-    guides without drowning the goal."""
+    """omega_1 per metre of closing (Delta d, measured as ``shaping`` says). Not
+    in the paper. Closing the whole 50 km then earns about 100, the same as the
+    success bonus, so the shaping guides without drowning the goal."""
+
+    shaping: str = "predicted_miss"
+    """What Delta d measures. "distance": the separation, as in the paper.
+    "predicted_miss": the closest approach over the next shaping_horizon s if
+    the pursuer stopped thrusting now, from the Clohessy-Wiltshire solution.
+    Both are potential-based shaping (the sum over an episode telescopes to
+    the start value minus the end value), so neither changes which policy is
+    best; they differ in when a burn is paid for. With the separation, a burn
+    that puts the pursuer on a collision course an hour ahead earns almost
+    nothing in the step it is made, while the free relative orbit swings the
+    separation by kilometres per step either way; the predicted miss pays for
+    the burn at once. See docs/task.md for the measured effect."""
+
+    shaping_horizon: float = 6_000.0
+    """s, a little more than one orbit: every free relative orbit passes its
+    closest point within it."""
+
+    shaping_samples: int = 241
+    """Times sampled over the horizon (25 s apart, ~250 m at 10 m/s closing)."""
+
+    shaping_scale: float = 0.0
+    """m. 0: the shaping pays w_distance per metre everywhere. Above 0 it pays
+    for s log(1 + d / s) instead, w_distance per metre near the evader and
+    less far away, so the last kilometres weigh as much as the first tens."""
 
     w_thrust: float = 0.05
     """omega_2 per newton of |u_p|, the pursuer's mean thrust during the burn.
     Not in the paper. A full burn of one 50 N thruster costs 2.5; spending a
     3-energy-module tank (3,595 N s) costs 18, a fifth of the success bonus, so
     fuel matters without making doing nothing the best policy."""
+
+    action_deadband: float = 0.0
+    """Per action axis, |a| below this fires nothing, and above it the demand
+    is (|a| - deadband) / (1 - deadband), so full thrust stays at |a| = 1. A
+    deadband makes coasting a wide region of the action space rather than the
+    single point a = 0, so a policy exploring with Gaussian noise does not
+    spend its tank on the noise. 0 is the paper's u = T_max a."""
+
+    action_exponent: float = 1.0
+    """Per action axis, the demand is sign(a) |a|^p (after the deadband). 1 is
+    the paper's u = T_max a. Above 1 the same Gaussian exploration noise about
+    a = 0 fires far less (at p = 3, a noise of 0.3 fires 3% of full thrust
+    rather than 23%) while |a| = 1 is still full thrust, and small corrections
+    get a finer scale."""
 
     boundary_margin: float = 75_000.0
     """b_min = R - margin and b_max = R + margin on |r_p|, m. Not in the paper.
@@ -235,6 +283,16 @@ class TaskConfig:
         for name in ("start_distance", "d_work", "boundary_margin"):
             if not getattr(self, name) > 0:
                 raise ValueError(f"{name} must be positive, got {getattr(self, name)!r}")
+        if self.shaping not in ("distance", "predicted_miss"):
+            raise ValueError(f"shaping must be 'distance' or 'predicted_miss', got {self.shaping!r}")
+        if not 1 <= self.action_exponent <= 5:
+            raise ValueError(f"action_exponent must be in [1, 5], got {self.action_exponent!r}")
+        if not 0 <= self.action_deadband < 1:
+            raise ValueError(f"action_deadband must be in [0, 1), got {self.action_deadband!r}")
+        if not self.shaping_scale >= 0:
+            raise ValueError(f"shaping_scale must be non-negative, got {self.shaping_scale!r}")
+        if not self.shaping_horizon > 0 or not isinstance(self.shaping_samples, int) or self.shaping_samples < 2:
+            raise ValueError("need shaping_horizon > 0 and an integer shaping_samples >= 2")
         if not 0 <= self.d_safe < self.d_work:
             raise ValueError(f"need 0 <= d_safe < d_work, got {self.d_safe!r}, {self.d_work!r}")
         if not isinstance(self.episode_steps, int) or self.episode_steps < 1:
@@ -286,9 +344,15 @@ class PPOConfig:
     max_grad_norm: float = 0.5
     hidden_sizes: tuple[int, ...] = (64, 64)
     """Hidden layers of the policy and of the value network (tanh, orthogonal init)."""
-    init_noise_std: float = 0.6
-    """Initial std of the Gaussian before the tanh squashing; 1.0 would fire the
-    thrusters at random near full throttle and burn the tank while exploring."""
+    init_noise_std: float = 0.3
+    """Initial std of the Gaussian before the tanh squashing, the same in every
+    state (the policy's mean starts near zero thrust; see ppo.make_networks).
+    Exploration noise is paid for in fuel: at 0.3 a six-thruster body spends
+    about 1 N s per newton of its thrust per step on noise alone, and the
+    hand-made law of reference.py, given the same noise, still succeeds at
+    0.1 but not at 0.25 (a tank lasts tens of steps). 0.3 explores widely at
+    first and PPO narrows it; 0.1 learned more slowly in our measurements
+    (docs/learning.md)."""
     updates_per_chunk: int = 10
     """Updates compiled into one call; progress is printed after each chunk."""
 
@@ -306,8 +370,9 @@ class PPOConfig:
             raise ValueError("need 0 < discounting <= 1 and 0 <= gae_lambda <= 1")
         if not self.hidden_sizes or any(not isinstance(h, int) or h < 1 for h in self.hidden_sizes):
             raise ValueError(f"hidden_sizes must be positive integers, got {self.hidden_sizes!r}")
-        if not self.init_noise_std > 0:
-            raise ValueError(f"init_noise_std must be positive, got {self.init_noise_std!r}")
+        if not self.init_noise_std > 1e-3:
+            raise ValueError(f"init_noise_std must be above 0.001 (the distribution's floor), "
+                             f"got {self.init_noise_std!r}")
 
     @property
     def steps_per_update(self) -> int:

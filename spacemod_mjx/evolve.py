@@ -37,7 +37,7 @@ from spacemod_mjx.config import (FitnessConfig, GenomeConfig, MorphologyConfig, 
                                  PhysicsConfig, PPOConfig, TaskConfig)
 from spacemod_mjx.io import atomic_write, atomic_write_text
 
-RUN_FORMAT = "spacemod-run/1"
+RUN_FORMAT = "spacemod-run/2"  # /2: policies observe the local orbital frame
 
 
 class RunError(ValueError):

@@ -2,7 +2,7 @@
 
 A checkpoint is a directory::
 
-    policy.json     {"format": "spacemod-policy/1", "env": ..., "configs": {...}, "F": ..., "failed": ...}
+    policy.json     {"format": "spacemod-policy/2", "env": ..., "configs": {...}, "F": ..., "failed": ...}
     params.msgpack  flax-serialised {"policy", "value", "normalizer"} of one member
     genome.json     the body (spacemod_mjx.genome_json format)
     curve.json      the learning curve, one entry per update
@@ -29,7 +29,8 @@ import numpy as np
 from spacemod_mjx import genome_json
 from spacemod_mjx.config import GenomeConfig, MorphologyConfig, PhysicsConfig, PPOConfig, TaskConfig
 
-FORMAT = "spacemod-policy/1"
+FORMAT = "spacemod-policy/2"
+"""/2: 24 observations in the local orbital frame (/1 had 27 in inertial axes)."""
 CONFIGS = {"ppo": PPOConfig, "task": TaskConfig, "physics": PhysicsConfig, "morphology": MorphologyConfig,
            "genome": GenomeConfig}
 
@@ -117,7 +118,9 @@ def load_member(path) -> Loaded:
         raise PolicyError(f"{path / 'policy.json'}: not valid JSON ({e.msg if hasattr(e, 'msg') else e})") from None
     if not isinstance(meta, dict) or meta.get("format") != FORMAT:
         got = meta.get("format") if isinstance(meta, dict) else None
-        raise PolicyError(f"{path / 'policy.json'}: format {got!r}, expected {FORMAT!r}")
+        why = (" (written by an older spacemod whose observations differ; retrain it)"
+               if isinstance(got, str) and got.startswith("spacemod-policy/") else "")
+        raise PolicyError(f"{path / 'policy.json'}: format {got!r}, expected {FORMAT!r}{why}")
     if meta.get("env") not in pursuit.ENVS:
         raise PolicyError(f"{path / 'policy.json'}: env {meta.get('env')!r} is not one of {', '.join(pursuit.ENVS)}")
     raw = meta.get("configs")
@@ -146,7 +149,7 @@ def load_member(path) -> Loaded:
 
 
 def load_policy(path):
-    """(genome, configs, act(obs [..., 27]) -> action [..., 3]) with the deterministic policy."""
+    """(genome, configs, act(obs [..., OBS_SIZE]) -> action [..., 3]) with the deterministic policy."""
     from spacemod_mjx import ppo
 
     ck = load_member(path)
@@ -166,32 +169,43 @@ def member_dirs(path) -> list[Path]:
     return dirs
 
 
-def evaluate(env, act, episodes: int, seed: int = 0) -> dict:
-    """Fresh episodes of ``env`` under the deterministic ``act``: success rate, return, fuel, capture time."""
-    steps = env.task.episode_steps
+def episode_outcome(env, control, key):
+    """One fresh episode of ``env`` under ``control(state) -> action [3]``.
 
-    def episode(key):
-        s = env.reset(key)
+    Pure and unbatched (vmap it over keys [N, 2]). Returns (return, success,
+    fuel used kg, end time s), each [], from the steps up to the episode's end.
+    """
+    s = env.reset(key)
 
-        def one(c, _):
-            s, done, ret, succ, fuel, t = c
-            s2 = env.step(s, act(s.obs))
-            alive = 1.0 - done
-            ret = ret + alive * s2.reward
-            succ = jnp.maximum(succ, alive * s2.metrics["success"])
-            fuel = jnp.where(alive > 0, s2.metrics["fuel_used"], fuel)
-            t = jnp.where(alive > 0, s2.metrics["time"], t)
-            return (s2, jnp.maximum(done, s2.done), ret, succ, fuel, t), None
+    def one(c, _):
+        s, done, ret, succ, fuel, t = c
+        s2 = env.step(s, control(s))
+        alive = 1.0 - done
+        ret = ret + alive * s2.reward
+        succ = jnp.maximum(succ, alive * s2.metrics["success"])
+        fuel = jnp.where(alive > 0, s2.metrics["fuel_used"], fuel)
+        t = jnp.where(alive > 0, s2.metrics["time"], t)
+        return (s2, jnp.maximum(done, s2.done), ret, succ, fuel, t), None
 
-        z = jnp.zeros((), jnp.float32)
-        (_, _, ret, succ, fuel, t), _ = jax.lax.scan(one, (s, z, z, z, z, z), None, length=steps)
-        return ret, succ, fuel, t
+    z = jnp.zeros((), jnp.float32)
+    (_, _, ret, succ, fuel, t), _ = jax.lax.scan(one, (s, z, z, z, z, z), None, length=env.task.episode_steps)
+    return ret, succ, fuel, t
 
-    keys = jax.random.split(jax.random.PRNGKey(seed), episodes)
-    ret, succ, fuel, t = (np.asarray(x, np.float64) for x in jax.jit(jax.vmap(episode))(keys))
+
+def summarize(ret, succ, fuel, t) -> dict:
+    """The eval report of episode outcomes [N] each (from :func:`episode_outcome`)."""
+    ret, succ, fuel, t = (np.asarray(x, np.float64) for x in (ret, succ, fuel, t))
     if not (np.isfinite(ret).all() and np.isfinite(fuel).all()):
         raise FloatingPointError("evaluation produced NaN or inf")
     won = succ > 0
-    return {"episodes": episodes, "success_rate": float(won.mean()), "mean_return": float(ret.mean()),
+    return {"episodes": int(ret.shape[0]), "success_rate": float(won.mean()), "mean_return": float(ret.mean()),
             "mean_fuel_used": float(fuel.mean()),
+            "mean_fuel_used_success": float(fuel[won].mean()) if won.any() else None,
             "mean_capture_time": float(t[won].mean()) if won.any() else None}
+
+
+def evaluate(env, act, episodes: int, seed: int = 0) -> dict:
+    """Fresh episodes of ``env`` under the deterministic ``act(obs)``: success rate, return, fuel, capture time."""
+    keys = jax.random.split(jax.random.PRNGKey(seed), episodes)
+    run = jax.jit(jax.vmap(lambda k: episode_outcome(env, lambda s: act(s.obs), k)))
+    return summarize(*run(keys))

@@ -43,24 +43,51 @@ from spacemod_mjx.envs import pursuit
 
 RING = 100          # F is the mean return of the last RING finished episodes (paper section 3.2)
 STD_MIN = 1e-2      # normaliser floor: the observations are O(1) by design, so a smaller std is noise
+LAST_LAYER_SCALE = 0.01  # of the policy's orthogonal last layer at init
+DIST_MIN_STD = 1e-3  # brax's NormalTanhDistribution adds this to softplus(raw std)
 OBS_CLIP = 10.0     # normalised observations are clipped here, so a rare outlier cannot saturate tanh
 
 
 # -- networks -----------------------------------------------------------------
 
-def make_networks(cfg: PPOConfig, obs_size: int = pursuit.OBS_SIZE, action_size: int = 3):
-    """Brax PPO networks: tanh MLPs with orthogonal initialisation (paper Table 2)."""
+def make_networks(cfg: PPOConfig, obs_size: int = pursuit.OBS_SIZE, action_size: int = 3,
+                  preprocess_observations_fn=None):
+    """Brax PPO networks: tanh MLPs with orthogonal initialisation (paper Table 2).
+
+    Observations are normalised by the running statistics and clipped at
+    OBS_CLIP unless another ``preprocess_observations_fn`` is given.
+    """
     ortho = jax.nn.initializers.orthogonal
-    return ppo_networks.make_ppo_networks(
+    preprocess = preprocess_observations_fn or (
+        lambda obs, stats: running_statistics.normalize(obs, stats, OBS_CLIP))
+    nets = ppo_networks.make_ppo_networks(
         obs_size, action_size,
-        preprocess_observations_fn=lambda obs, stats: running_statistics.normalize(obs, stats, OBS_CLIP),
+        preprocess_observations_fn=preprocess,
         policy_hidden_layer_sizes=tuple(cfg.hidden_sizes), value_hidden_layer_sizes=tuple(cfg.hidden_sizes),
         activation=jnp.tanh, init_noise_std=cfg.init_noise_std,
         policy_network_kernel_init_fn=ortho, policy_network_kernel_init_kwargs={"scale": 2 ** 0.5},
         value_network_kernel_init_fn=ortho, value_network_kernel_init_kwargs={"scale": 2 ** 0.5},
-        # A small last layer starts the policy near zero thrust with the noise alone exploring.
-        mean_kernel_init_fn=ortho, mean_kernel_init_kwargs={"scale": 0.01},
     )
+    # With the tanh-Gaussian, brax 0.14's policy network is one MLP whose last
+    # layer emits both the mean and the raw std (through softplus), and it
+    # ignores init_noise_std and mean_kernel_init: a fresh policy would fire
+    # its thrusters near full throttle in state-dependent directions (means of
+    # order 1) and empty the tank within ten steps, with a std of about 0.69.
+    # So the last layer starts small (scale LAST_LAYER_SCALE), which gives
+    # means near zero thrust, and its std half's bias sets init_noise_std for
+    # every state. brax's own ppo.train calls this same init.
+    raw_std = float(np.log(np.expm1(cfg.init_noise_std - DIST_MIN_STD)))
+    base_init = nets.policy_network.init
+
+    def init(key):
+        p = base_init(key)
+        layers = p["params"]
+        last = max(layers, key=lambda name: int(name.rsplit("_", 1)[1]))
+        kernel = layers[last]["kernel"] * LAST_LAYER_SCALE
+        bias = jnp.zeros_like(layers[last]["bias"]).at[action_size:].set(raw_std)
+        return {**p, "params": {**layers, last: {"kernel": kernel, "bias": bias}}}
+
+    return dataclasses.replace(nets, policy_network=dataclasses.replace(nets.policy_network, init=init))
 
 
 def init_params(key, nets, obs_size: int = pursuit.OBS_SIZE):
@@ -326,13 +353,29 @@ def population(env: pursuit.PursuitEnv, in_axes, cfg: PPOConfig, updates: int | 
             leaves, treedef = jax.tree_util.tree_flatten(models)
             axes = treedef.flatten_up_to(in_axes)
             moving = [l for l, a in zip(leaves, axes) if a is not None]
+            p = jax.tree_util.tree_leaves(bodies)[0].shape[0]
+            # XLA compiles a loop over a population of one differently from
+            # the loop every larger population runs (its trip count and its
+            # size-1 slices are simplified away), and the lone member would
+            # then round differently. So one member is stored twice and the
+            # loop, whose trip count XLA cannot see, runs once.
+            xs = (x, moving, bodies)
+            if p == 1:
+                xs = jax.tree_util.tree_map(lambda a: jnp.concatenate([a, a]), xs)
 
-            def one(args):
-                xi, mov, body = args
+            def one(i):
+                xi, mov, body = jax.tree_util.tree_map(lambda a: a[i], xs)
                 it = iter(mov)
                 model = treedef.unflatten([next(it) if a is not None else l for l, a in zip(leaves, axes)])
                 return fn(xi, model, body)
-            return jax.lax.map(one, (x, moving, bodies))
+
+            out = jax.tree_util.tree_map(lambda s: jnp.zeros((max(p, 2),) + s.shape, s.dtype),
+                                         jax.eval_shape(one, 0))
+
+            def loop(i, out):
+                return jax.tree_util.tree_map(lambda o, y: o.at[i].set(y), out, one(i))
+            out = jax.lax.fori_loop(0, jax.lax.optimization_barrier(jnp.int32(p)), loop, out)
+            return jax.tree_util.tree_map(lambda o: o[:p], out)
         return mapped
 
     # No buffer donation: init may forward model buffers into the state, and
@@ -407,8 +450,12 @@ class Result:
 
 
 def train(key_seed: int, genomes: Sequence, env_name: str, cfg: PPOConfig, task, phys, morph,
-          log: Callable[[str], None] | None = print, shard: bool = False, bodies_override=None) -> Result:
+          log: Callable[[str], None] | None = print, shard: bool = False, bodies_override=None,
+          on_chunk: Callable[[int, Member], None] | None = None) -> Result:
     """Train one policy per genome, all at once; print one progress line per chunk.
+
+    ``on_chunk(updates_done, members)`` is called once before the first
+    update and after every chunk.
 
     ``shard``: split the population over all devices when P is a multiple of their count.
 
@@ -433,6 +480,8 @@ def train(key_seed: int, genomes: Sequence, env_name: str, cfg: PPOConfig, task,
     start = time.perf_counter()
     members = pop.init(keys, models, bodies)
     curves, done = [], 0
+    if on_chunk:
+        on_chunk(0, members)
     while done < total:
         fn = pop.chunk if total - done >= chunk else pop_tail.chunk
         t0 = time.perf_counter()
@@ -440,6 +489,8 @@ def train(key_seed: int, genomes: Sequence, env_name: str, cfg: PPOConfig, task,
         c = jax.tree_util.tree_map(np.asarray, c)
         curves.append(c)
         done += c.loss.shape[1]
+        if on_chunk:
+            on_chunk(done, members)
         if log:
             dt = time.perf_counter() - t0
             sps = p * c.loss.shape[1] * cfg.steps_per_update / dt

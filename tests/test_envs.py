@@ -19,13 +19,13 @@ TASK = TaskConfig()
 
 
 @functools.lru_cache(maxsize=None)
-def env(name="feenv", phys=PhysicsConfig()):
-    return pursuit.for_genome(name, J.load(GENOMES / "six_thrusters.json"), phys=phys)
+def env(name="feenv", phys=PhysicsConfig(), task=TASK):
+    return pursuit.for_genome(name, J.load(GENOMES / "six_thrusters.json"), task, phys=phys)
 
 
 @functools.lru_cache(maxsize=None)
-def jitted(name="feenv", phys=PhysicsConfig()):
-    e = env(name, phys)
+def jitted(name="feenv", phys=PhysicsConfig(), task=TASK):
+    e = env(name, phys, task)
     return jax.jit(e.reset), jax.jit(e.step)
 
 
@@ -40,13 +40,14 @@ def place(state, rho_p, v_p, rho_e=(0.0, 0.0, 0.0), v_e=(0.0, 0.0, 0.0)):
 def test_reset_and_step_jit_with_documented_shapes():
     reset, step = jitted()
     s = reset(jax.random.PRNGKey(0))
-    assert s.obs.shape == (pursuit.OBS_SIZE,) and env().observation_size == 27 and env().action_size == 3
+    assert s.obs.shape == (pursuit.OBS_SIZE,) and env().observation_size == 28 and env().action_size == 3
     assert float(s.metrics["distance"]) == pytest.approx(TASK.start_distance, abs=0.05)
-    assert float(s.obs[18]) == 1.0 and float(s.obs[19]) == 1.0          # full tank, full time
+    assert float(s.obs[15]) == 1.0 and float(s.obs[16]) == 1.0          # full tank, full time
+    assert np.allclose(np.asarray(s.obs[17:24]), [1, 0, 0, 0, 0, 0, 0], atol=1e-6)  # on the LVLH target
     assert np.allclose(np.linalg.norm(np.asarray(s.obs[0:3])), 1.0, atol=1e-5)
     s2 = step(s, jnp.array([0.3, -0.2, 0.1]))
     assert np.isfinite(np.asarray(s2.obs)).all() and float(s2.metrics["time"]) == 100.0
-    assert 0 < float(s2.obs[18]) < 1.0 and float(s2.obs[19]) == pytest.approx(1 - 1 / TASK.episode_steps)
+    assert 0 < float(s2.obs[15]) < 1.0 and float(s2.obs[16]) == pytest.approx(1 - 1 / TASK.episode_steps)
     assert np.abs(np.asarray(s2.obs)).max() < 10
 
 
@@ -86,7 +87,9 @@ def test_boundary_penalty():
 
 
 def test_closing_distance_is_rewarded_and_opening_punished():
-    reset, step = jitted()
+    # With the paper's shaping, Delta d is the change of the separation.
+    task = dataclasses.replace(TASK, shaping="distance")
+    reset, step = jitted(task=task)
     s = reset(jax.random.PRNGKey(3))
     along = np.asarray(s.pipeline_state.ref.e2)
     closing = step(place(s, tuple(along * 20_000.0), tuple(-along * 10.0)), jnp.zeros(3))
@@ -156,17 +159,35 @@ def test_population_of_100_random_genomes_stays_finite():
 
 
 def test_reference_law_succeeds_on_feenv():
+    r = reference.evaluate(env(), 4, seed=0)
+    assert r["episodes"] == 4 and r["success_rate"] >= 0.25, r
+    assert 0 < r["mean_fuel_used"] <= r["tank_kg"] + 1e-6
+
+
+def test_action_deadband_exponent_and_their_inverse():
+    e = pursuit.make("feenv", env().model, env().body, TaskConfig(action_deadband=0.2))
+    a = jnp.array([0.15, -0.6, 1.0])
+    assert np.allclose(np.asarray(e.demand(a)), [0.0, -0.5, 1.0], atol=1e-6)
+    assert np.allclose(np.asarray(e.demand(e.action_for(jnp.array([0.0, -0.5, 0.25])))), [0.0, -0.5, 0.25], atol=1e-6)
+    assert np.allclose(np.asarray(env().demand(a)), np.asarray(a))        # default: the paper's u = T_max a
+    cubic = pursuit.make("feenv", env().model, env().body, TaskConfig(action_exponent=3.0))
+    assert np.allclose(np.asarray(cubic.demand(jnp.array([0.5, -0.2, 1.0]))), [0.125, -0.008, 1.0], atol=1e-6)
+    d = jnp.array([0.3, -0.01, 0.0])
+    assert np.allclose(np.asarray(cubic.demand(cubic.action_for(d))), np.asarray(d), atol=1e-6)
+
+
+def test_predicted_miss_shaping_pays_for_a_collision_course():
+    # The reference law's first burn aims the pursuer at the evader: the
+    # separation barely changes in that step, the predicted miss collapses,
+    # and the shaping pays for it at once.
+    reset, step = jitted()
     e = env()
-
-    @jax.jit
-    def episode(key):
-        s = e.reset(key)
-
-        def one(c, _):
-            s, succ, done = c
-            s2 = e.step(s, reference.action(e, s.pipeline_state))
-            return (s2, jnp.maximum(succ, (1 - done) * s2.metrics["success"]), jnp.maximum(done, s2.done)), None
-        return jax.lax.scan(one, (s, 0.0, 0.0), None, length=TASK.episode_steps)[0][1]
-
-    successes = [float(episode(jax.random.PRNGKey(k))) for k in range(4)]
-    assert sum(successes) >= 1
+    s = reset(jax.random.PRNGKey(0))
+    miss = jax.jit(e.shaping_distance)
+    m0 = float(miss(s.pipeline_state))
+    s2 = step(s, e.action_for(jax.jit(lambda p: reference.action(e, p))(s.pipeline_state)))
+    m1 = float(miss(s2.pipeline_state))
+    assert abs(float(s2.metrics["distance"]) - float(s.metrics["distance"])) < 2_000
+    assert m0 > 10_000 and m1 < 2_000
+    assert float(s2.reward) == pytest.approx(TASK.w_distance * (m0 - m1) - TASK.w_thrust * float(
+        s2.pipeline_state.impulse) / PhysicsConfig().burn_time, rel=1e-3)

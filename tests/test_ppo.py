@@ -18,6 +18,7 @@ import pytest
 
 from spacemod_mjx import cli, genome_json as J, policy_io, ppo
 from spacemod_mjx.config import GenomeConfig, MorphologyConfig, PhysicsConfig, PPOConfig, TaskConfig
+from spacemod_mjx.envs import pursuit
 
 from conftest import GENOMES, ROOT
 
@@ -127,14 +128,21 @@ def test_ring_buffer_keeps_the_last_100_in_order():
     assert np.array_equal(np.sort(np.asarray(ring2)), np.arange(350.0, 450.0))
 
 
-def test_learning_beats_the_untrained_policy():
-    # Short run on four members: the untrained policy burns fuel with its
-    # exploration noise; PPO must learn to earn more (shaping and fuel terms).
-    gs, env, models, in_axes, bodies, pop = setup()
-    m, curves = run(models, bodies, ppo.member_keys(SEED + 1, 4), chunks=10)
-    ret = np.concatenate([c.mean_return for c in curves], axis=1)         # [4, 40]
-    first, last = np.nanmean(ret[:, :3]), np.nanmean(ret[:, -8:])
-    assert last > first + 8, (first, last)
+def test_short_run_learns_to_capture():
+    # From 5 km instead of 50 the task is learnable in ~40k steps: PPO goes
+    # from almost no captures to almost all, and the deterministic policy
+    # captures too. (The full 50 km run is scripts/train_ppo.py.)
+    task = TaskConfig(start_distance=5_000.0)
+    cfg = PPOConfig(num_envs=32, unroll_length=16, num_minibatches=4, num_epochs=4, updates_per_chunk=20,
+                    total_steps=32 * 16 * 80)
+    g = J.load(GENOMES / "six_thrusters.json")
+    res = ppo.train(0, [g], "feenv", cfg, task, PhysicsConfig(), MorphologyConfig(), log=None)
+    s = res.curves["success_rate"][0]
+    assert np.nanmean(s[:10]) < 0.2 and np.nanmean(s[-10:]) >= 0.7, s
+    nets = ppo.make_networks(cfg)
+    act = ppo.deterministic_policy(nets, member(res.members.normalizer, 0), member(res.members.params.policy, 0))
+    r = policy_io.evaluate(pursuit.for_genome("feenv", g, task), act, 32, seed=1)
+    assert r["success_rate"] >= 0.7, r
 
 
 def test_checkpoint_round_trip_and_eval_cli(tmp_path, capsys):
@@ -145,7 +153,7 @@ def test_checkpoint_round_trip_and_eval_cli(tmp_path, capsys):
     paths = ppo.save_result(tmp_path / "run", res, gs, "feenv", CONFIGS)
     g, conf, act = policy_io.load_policy(paths[0])
     assert conf["ppo"] == CFG and conf["env"] == "feenv" and J.to_json(g) == J.to_json(gs[0])
-    obs = jnp.zeros((5, 27))
+    obs = jnp.zeros((5, pursuit.OBS_SIZE))
     a = np.asarray(act(obs))
     assert a.shape == (5, 3) and np.all(np.abs(a) <= 1)
     want = ppo.deterministic_policy(pop.networks, member(m.normalizer, 0), member(m.params.policy, 0))(obs)
@@ -199,3 +207,17 @@ def test_sharded_cli_training_matches_unsharded(sharded_run):
         b = np.concatenate([np.ravel(x) for x in jax.tree_util.tree_leaves(ck.params)])
         assert np.linalg.norm(a - b) < 0.05 * np.linalg.norm(a), i
     assert "steps/s" in text
+
+
+def test_brax_baseline_runs_with_the_same_hyper_parameters():
+    # brax's own ppo.train (the benchmark baseline) on one of our bodies, with
+    # the jax >= 0.10 shim; it collects exactly our steps per update.
+    from spacemod_mjx import baseline
+    kw = baseline.brax_kwargs(CFG, TaskConfig().episode_steps)
+    assert kw["batch_size"] * kw["num_minibatches"] * kw["unroll_length"] == CFG.steps_per_update
+    env = pursuit.for_genome("feenv", J.load(GENOMES / NAMES[0]))
+    act, wall, curve = baseline.train(env, CFG, SEED, num_evals=2)
+    assert curve[-1][0] >= CFG.num_updates * CFG.steps_per_update and wall > 0
+    assert np.isfinite(curve[-1][1]["eval/episode_reward"])
+    assert np.isfinite(np.asarray(act(jnp.zeros(pursuit.OBS_SIZE)))).all()
+    assert not hasattr(jax, "device_put_replicated") or jax.__version_info__ < (0, 10)

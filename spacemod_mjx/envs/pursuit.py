@@ -6,28 +6,44 @@ unbatched. A population is run by vmapping over environments and over a
 batched model: :func:`population_fns` swaps the morphology inside the vmap,
 which is how MuJoCo Playground randomises models.
 
-Observation (``OBS_SIZE`` = 27 floats, every entry of order 1, the same layout
-for every morphology and both dynamics modes):
+Observation (``OBS_SIZE`` = 28 floats, the same layout for every morphology
+and both dynamics modes). Vectors are in the reference point's local frame
+(radial, along-track, orbit normal; ``orbit.lvlh``), velocities as seen in that
+turning frame:
 
 ====== ======================================================================
-0:3    (r_p - r_e) / d_p: relative position, inertial axes
-3:6    pursuer velocity / 10 m/s, relative to the reference point
-6:9    evader velocity / 10 m/s, relative to the reference point
-9:12   (v_p - v_e) / 10 m/s
-12:15  radial unit vector of the reference point at time t
-15:18  unit normal of the reference orbit plane
-18     remaining fuel, fraction of the tank
-19     remaining time, fraction of the episode
-20:24  attitude quaternion, body to inertial (identity in paper mode)
-24:27  body rates / 1 rad/s (zero in paper mode)
+0:3    (r_p - r_e) / d_p: relative position
+3:6    (v_p - v_e) / 50 m/s: relative velocity
+6:9    pursuer velocity relative to the reference point / 50 m/s
+9:12   evader velocity relative to the reference point / 50 m/s
+12:15  evader position relative to the reference point / d_p (zero until a
+       fleeing evader moves)
+15     remaining fuel, fraction of the tank
+16     remaining time, fraction of the episode
+17:21  attitude quaternion, body to local frame, w >= 0 (identity while the
+       wheels hold the default target in the "lvlh" guidance frame)
+21:24  body rates relative to the local frame, body axes / 1 rad/s
+24:27  the zero-effort miss: where the pursuer would pass closest to the
+       evader within ``task.shaping_horizon`` if it stopped thrusting now,
+       relative position there / d_p (Clohessy-Wiltshire, ``cw.closest_point``)
+27     time until that closest approach / shaping_horizon
 ====== ======================================================================
 
-The paper observes the inertial velocities themselves. They are ~7.5 km/s,
-and the 1 m/s differences that matter would be invisible to a network, so we
-give velocities relative to the reference point (the evader's initial
-circular orbit), which differ from the paper's by one common, known vector.
-The reference frame (entries 12:18) tells the policy where "down" is, which
-the differential gravity depends on.
+The paper observes r_p - r_e and the inertial velocities. Inertial velocities
+are ~7.5 km/s, and the 1 m/s differences that matter would be invisible to a
+network; in inertial axes a policy would also have to learn the same law once
+for every orientation of the orbit plane. In the local frame the linearised
+relative motion (Clohessy-Wiltshire) is identical for every episode, so this
+is the paper's information in the coordinates where it is simplest. 50 m/s is
+of the order of n d_p, the relative speed of a drift-free orbit at 50 km.
+
+Entries 24:28 are a function of entries 0:6 and the known mean motion, so
+they add no information; they add the one derived quantity every pursuit
+guidance law is built on. The burn that removes a miss z due in t seconds is
+close to linear in z (``cw.transition``), while computing z from position and
+velocity means finding the minimum of a trigonometric curve, which a small
+network would have to learn from scratch in every one of a population's
+trainings.
 """
 
 from __future__ import annotations
@@ -36,13 +52,13 @@ import jax
 import jax.numpy as jnp
 from brax.envs.base import Env, State
 
-from spacemod_mjx import mjcf, orbit, physics, scenario
+from spacemod_mjx import attitude, cw, mjcf, orbit, physics, scenario
 from spacemod_mjx import genome as G
 from spacemod_mjx._mjx import mjx
 from spacemod_mjx.config import MorphologyConfig, PhysicsConfig, TaskConfig
 
-OBS_SIZE = 27
-VELOCITY_SCALE = 10.0   # m/s
+OBS_SIZE = 28
+VELOCITY_SCALE = 50.0   # m/s
 RATE_SCALE = 1.0        # rad/s
 
 
@@ -86,12 +102,15 @@ class PursuitEnv(Env):
 
     def step(self, state: State, action: jax.Array) -> State:
         sim0 = state.pipeline_state
-        sim, info = physics.control_step(self.model, self.body, self.phys, self.fleeing, sim0, action)
+        sim, info = physics.control_step(self.model, self.body, self.phys, self.fleeing, sim0,
+                                         self.demand(action))
         outcome = self.outcome(sim0, sim, info)
         done = outcome["success"] | outcome["out_of_bounds"] | outcome["spent"] | outcome["timeout"]
         truncation = outcome["timeout"] & ~(outcome["success"] | outcome["out_of_bounds"] | outcome["spent"])
         f32 = lambda x: jnp.asarray(x, jnp.float32)
-        metrics = {"distance": physics.separation(sim), "fuel_used": physics.fuel_used_kg(sim, self.phys),
+        # Keys a wrapper added (brax's training loop adds "reward") are kept.
+        metrics = {**state.metrics, "distance": physics.separation(sim),
+                   "fuel_used": physics.fuel_used_kg(sim, self.phys),
                    "success": f32(outcome["success"]), "out_of_bounds": f32(outcome["out_of_bounds"]),
                    "time": sim.steps.astype(jnp.float32) * self.phys.control_interval}
         return state.replace(pipeline_state=sim, obs=self.observe(sim), reward=outcome["reward"],
@@ -103,6 +122,7 @@ class PursuitEnv(Env):
         """Reward and the reasons an episode ends, for one control step."""
         task = self.task
         d0, d1 = physics.separation(sim0), physics.separation(sim)
+        m0, m1 = self.shaping_distance(sim0), self.shaping_distance(sim)
         # Any substep inside the shell counts: at ~10 m/s a pursuer crosses the
         # 900 m shell in a minute and could slip between two control steps.
         success = jnp.any((info.distance > task.d_safe) & (info.distance < task.d_work))
@@ -115,23 +135,64 @@ class PursuitEnv(Env):
         timeout = sim.steps >= task.episode_steps
         thrust = info.impulse / self.phys.burn_time          # |u_p|, mean thrust in the burn, N
         reward = (task.success_reward * success - task.boundary_penalty * out
-                  + task.w_distance * (d0 - d1) - task.w_thrust * thrust)
+                  + task.w_distance * (m0 - m1) - task.w_thrust * thrust)
         return {"reward": reward.astype(jnp.float32), "success": success, "out_of_bounds": out,
                 "spent": spent, "timeout": timeout}
+
+    def demand(self, action):
+        """The physics demand [3] for an action [3] (``task.action_deadband``,
+        ``task.action_exponent``)."""
+        a = jnp.clip(action, -1.0, 1.0)
+        db, p = self.task.action_deadband, self.task.action_exponent
+        m = jnp.abs(a) if db == 0 else jnp.maximum(jnp.abs(a) - db, 0.0) / (1.0 - db)
+        return jnp.sign(a) * (m if p == 1 else m ** p)
+
+    def action_for(self, demand):
+        """The action [3] whose :meth:`demand` is ``demand`` [3] (zero stays zero)."""
+        d = jnp.clip(demand, -1.0, 1.0)
+        db, p = self.task.action_deadband, self.task.action_exponent
+        m = jnp.abs(d) if p == 1 else jnp.abs(d) ** (1.0 / p)
+        return jnp.where(d == 0, 0.0, jnp.sign(d) * (db + (1.0 - db) * m))
+
+    def shaping_distance(self, sim: physics.SimState):
+        """The distance [] m whose decrease the reward pays for (``task.shaping``):
+        the current separation, or the closest approach over the next
+        ``task.shaping_horizon`` s if the pursuer stopped thrusting now (CW)."""
+        task = self.task
+        if task.shaping == "distance":
+            d = physics.separation(sim)
+        else:
+            d = self.closest_point(sim)[0]
+        if task.shaping_scale > 0:
+            return task.shaping_scale * jnp.log1p(d / task.shaping_scale)
+        return d
+
+    def closest_point(self, sim: physics.SimState):
+        """(distance, time, position [3]) of the closest approach under free motion (CW)."""
+        r, v = physics.local_relative_state(sim, self.phys)
+        return cw.closest_point(r, v, sim.ref.mean_motion, self.task.shaping_horizon, self.task.shaping_samples)
 
     def observe(self, sim: physics.SimState) -> jax.Array:
         """The observation vector [OBS_SIZE] (layout in the module docstring)."""
         t = sim.steps.astype(jnp.float32) * self.phys.control_interval
-        v_p = sim.pursuer.v + sim.pursuer.v_c
-        v_e = sim.evader.v + sim.evader.v_c
+        frame = orbit.lvlh(sim.ref, t)
+        omega = sim.ref.mean_motion * frame[2]
+        p, e = sim.pursuer, sim.evader
+        _, v_p = physics.to_local(sim.ref, t, p.rho + p.rho_c, p.v + p.v_c)
+        r_e, v_e = physics.to_local(sim.ref, t, e.rho + e.rho_c, e.v + e.v_c)
+        r, v = physics.local_relative_state(sim, self.phys)
+        _, t_close, miss = cw.closest_point(r, v, sim.ref.mean_motion, self.task.shaping_horizon,
+                                            self.task.shaping_samples)
         fuel_left = 1.0 - sim.impulse / jnp.maximum(self.body.impulse_budget, 1e-9)
         time_left = 1.0 - sim.steps.astype(jnp.float32) / self.task.episode_steps
+        q_local = attitude.quat_mul(attitude.mat_to_quat(frame), sim.q)
+        q_local = jnp.where(q_local[0] < 0, -q_local, q_local)
+        w_local = sim.w - attitude.mv(attitude.quat_to_mat(sim.q).T, omega)
+        d, vs = self.task.start_distance, VELOCITY_SCALE
         return jnp.concatenate([
-            physics.relative_position(sim) / self.task.start_distance,
-            v_p / VELOCITY_SCALE, v_e / VELOCITY_SCALE, (v_p - v_e) / VELOCITY_SCALE,
-            orbit.direction(sim.ref, t), jnp.cross(sim.ref.e1, sim.ref.e2),
+            r / d, v / vs, v_p / vs, v_e / vs, r_e / d,
             jnp.where(self.body.impulse_budget > 0, fuel_left, 0.0)[None], time_left[None],
-            sim.q, sim.w / RATE_SCALE,
+            q_local, w_local / RATE_SCALE, miss / d, (t_close / self.task.shaping_horizon)[None],
         ]).astype(jnp.float32)
 
 
