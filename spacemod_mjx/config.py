@@ -258,6 +258,13 @@ class TaskConfig:
     single point a = 0, so a policy exploring with Gaussian noise does not
     spend its tank on the noise. 0 is the paper's u = T_max a."""
 
+    train_start_distance_min: float = 0.0
+    """m. 0: training episodes start at start_distance, like every other
+    episode. Above 0, training episodes (only those) start at a distance drawn
+    log-uniformly between this and start_distance, a curriculum: near starts
+    are captured early in training, and what is learnt there carries over to
+    the far ones. Evaluation always starts at start_distance."""
+
     action_exponent: float = 1.0
     """Per action axis, the demand is sign(a) |a|^p (after the deadband). 1 is
     the paper's u = T_max a. Above 1 the same Gaussian exploration noise about
@@ -285,6 +292,9 @@ class TaskConfig:
                 raise ValueError(f"{name} must be positive, got {getattr(self, name)!r}")
         if self.shaping not in ("distance", "predicted_miss"):
             raise ValueError(f"shaping must be 'distance' or 'predicted_miss', got {self.shaping!r}")
+        if not 0 <= self.train_start_distance_min <= self.start_distance:
+            raise ValueError(f"train_start_distance_min must be in [0, start_distance], "
+                             f"got {self.train_start_distance_min!r}")
         if not 1 <= self.action_exponent <= 5:
             raise ValueError(f"action_exponent must be in [1, 5], got {self.action_exponent!r}")
         if not 0 <= self.action_deadband < 1:

@@ -7,6 +7,8 @@ RUN/
   best/                genome.json, robot.xml and policy/ of the best individual so far
   policies/<id>/       every trained policy (spacemod eval / simulate --policy read them)
   plots/fitness.png    best and mean fitness per generation (paper Fig. 7)
+  tensorboard/         the same curves and per-generation child statistics as
+                       TensorBoard events (``tensorboard --logdir RUN``)
 
 A generation's randomness is ``fold_in(PRNGKey(seed), generation)``, so a
 resumed run replays exactly what an uninterrupted one would have done. The
@@ -30,7 +32,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from spacemod_mjx import __version__, canonical, fitness, morphology, outer_loop
+from spacemod_mjx import __version__, canonical, fitness, morphology, outer_loop, tensorboard_log
 from spacemod_mjx import genome as G
 from spacemod_mjx import genome_json
 from spacemod_mjx.config import (FitnessConfig, GenomeConfig, MorphologyConfig, OperatorConfig,
@@ -457,7 +459,7 @@ def run(cfg: EvolveConfig, out, evaluator: Evaluator, resume: bool = False,
         _check_resumable(out, cfg)
         for stale in out.rglob(".*.tmp"):   # left by a kill during an atomic write
             stale.unlink()
-        for stale in [*out.glob("best/.*"), *out.glob("policies/.*")]:
+        for stale in [*out.glob("best/.*"), *out.glob("policies/.*"), *out.glob(".tensorboard.*")]:
             shutil.rmtree(stale, ignore_errors=True)
         state = _load_latest(out, log)
     else:
@@ -478,8 +480,10 @@ def run(cfg: EvolveConfig, out, evaluator: Evaluator, resume: bool = False,
             raise RunError("could not draw a valid initial population")
         genomes = _unstack(jax.tree_util.tree_map(np.asarray, pop))
         ids = np.arange(cfg.population)
+        log(f"generation 0/{cfg.generations}: training individuals {ids[0]}-{ids[-1]} at once")
         ev = _evaluate(genomes, ids, cfg.seed * 1_000_003, evaluator, cfg, cache, out / "policies")
         scores, metrics = _score(genomes, ev, cfg)
+        _log_individuals(log, 0, ids, scores, ev)
         records = _records(0, ids, np.full((cfg.population, 2), -1), genomes, scores, metrics, ev)
         state = State(0, cfg.population, ids, _stack(genomes), scores, records)
         _commit(out, state, cfg, log, started)
@@ -496,8 +500,10 @@ def run(cfg: EvolveConfig, out, evaluator: Evaluator, resume: bool = False,
                            f"{cfg.operators.max_attempts} attempts")
         kid_genomes = _unstack(jax.tree_util.tree_map(np.asarray, kids))
         kid_ids = state.next_id + np.arange(cfg.children)
+        log(f"generation {g}/{cfg.generations}: training individuals {kid_ids[0]}-{kid_ids[-1]} at once")
         ev = _evaluate(kid_genomes, kid_ids, cfg.seed * 1_000_003 + g, evaluator, cfg, cache, out / "policies")
         kid_scores, metrics = _score(kid_genomes, ev, cfg)
+        _log_individuals(log, g, kid_ids, kid_scores, ev)
         parent_ids = np.where(np.asarray(parents) >= 0, state.ids[np.clip(np.asarray(parents), 0, None)], -1)
         new_pop, new_scores, kept = replace(pop, scores, kids, jax.tree_util.tree_map(jnp.asarray, kid_scores))
         pool_ids = np.concatenate([state.ids, kid_ids])
@@ -510,12 +516,21 @@ def run(cfg: EvolveConfig, out, evaluator: Evaluator, resume: bool = False,
     return state
 
 
+def _log_individuals(log, generation: int, ids, scores, ev: Evaluation) -> None:
+    fmt = lambda x: "nan" if not np.isfinite(x) else f"{x:.2f}"
+    for i, ident in enumerate(ids):
+        log(f"  generation {generation} individual {int(ident)}: fitness {fmt(scores.fitness[i])}  "
+            f"F {fmt(ev.F[i])}  success {fmt(ev.success_rate[i])}  fuel {fmt(ev.fuel_used[i])} kg")
+
+
 def _commit(out: Path, state: State, cfg: EvolveConfig, log, started: float) -> None:
     """Records first, then the checkpoint: see the module docstring."""
     _write_records(out, state.records)
     _write_checkpoint(out, state, cfg)
     _write_best(out, state, cfg)
-    plot_fitness(out, state.records, _population_history(state.records, cfg))
+    history = _population_history(state.records, cfg)
+    plot_fitness(out, state.records, history)
+    tensorboard_log.write(out, state.records, history)
     f = state.scores.fitness[np.isfinite(state.scores.fitness)]
     elapsed = time.perf_counter() - started
     done = state.generation + 1

@@ -240,7 +240,7 @@ def _member_fns(env: pursuit.PursuitEnv, cfg: PPOConfig):
     step_fn = gradients.gradient_update_fn(loss_fn, optimizer, pmap_axis_name=None, has_aux=True)
 
     def envs_for(model, body):
-        return _Batched(AutoReset(env.with_morphology(model, body)))
+        return _Batched(AutoReset(env.for_training().with_morphology(model, body)))
 
     def init(key, model, body) -> Member:
         k_net, k_env, k_loop = jax.random.split(key, 3)

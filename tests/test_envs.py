@@ -191,3 +191,15 @@ def test_predicted_miss_shaping_pays_for_a_collision_course():
     assert m0 > 10_000 and m1 < 2_000
     assert float(s2.reward) == pytest.approx(TASK.w_distance * (m0 - m1) - TASK.w_thrust * float(
         s2.pipeline_state.impulse) / PhysicsConfig().burn_time, rel=1e-3)
+
+
+def test_training_curriculum_moves_only_training_starts():
+    task = dataclasses.replace(TASK, train_start_distance_min=5_000.0)
+    e = pursuit.make("feenv", env().model, env().body, task)
+    keys = jax.random.split(jax.random.PRNGKey(6), 64)
+    d_train = np.asarray(jax.jit(jax.vmap(lambda k: e.for_training().reset(k).metrics["distance"]))(keys))
+    d_eval = np.asarray(jax.jit(jax.vmap(lambda k: e.reset(k).metrics["distance"]))(keys))
+    assert d_train.min() >= 4_999.0 and d_train.max() <= 50_001.0 and np.median(d_train) < 25_000.0
+    assert np.allclose(d_eval, TASK.start_distance, atol=0.1)
+    with pytest.raises(ValueError, match="train_start_distance_min"):
+        TaskConfig(train_start_distance_min=60_000.0)

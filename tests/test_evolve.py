@@ -24,6 +24,25 @@ def records(out):
     return [json.loads(l) for l in (out / "generations.jsonl").read_text().splitlines()]
 
 
+def tensorboard_scalars(folder):
+    """{tag: [(step, value)]} from the TFRecord event files in ``folder``."""
+    import struct
+
+    from tensorboardX.proto import event_pb2
+
+    out = {}
+    for path in sorted(folder.glob("events.out.tfevents.*")):
+        data = path.read_bytes()
+        i = 0
+        while i < len(data):
+            (n,) = struct.unpack("<Q", data[i:i + 8])
+            ev = event_pb2.Event.FromString(data[i + 12:i + 12 + n])
+            i += 12 + n + 4
+            for v in ev.summary.value:
+                out.setdefault(v.tag, []).append((ev.step, v.simple_value))
+    return out
+
+
 def test_run_directory_contents(tmp_path):
     out = tmp_path / "run"
     state = run(out)
@@ -40,6 +59,10 @@ def test_run_directory_contents(tmp_path):
     assert sorted(p.name for p in (out / "checkpoints").iterdir()) == [f"gen_{g:04d}.npz" for g in range(4)]
     assert (out / "best" / "genome.json").exists() and (out / "best" / "robot.xml").exists()
     assert (out / "plots" / "fitness.png").stat().st_size > 1000
+    best = tensorboard_scalars(out / "tensorboard")["fitness/best"]
+    assert [g for g, _ in best] == list(range(4))
+    assert max(v for _, v in best) == pytest.approx(max(r["fitness"] for r in recs if r["fitness"] is not None),
+                                                    rel=1e-6)
     cfg = json.loads((out / "config.json").read_text())
     assert cfg["format"] == evolve.RUN_FORMAT and cfg["config"]["algo"] == "ega"
     assert state.population.types.shape[0] == CFG.population
@@ -119,7 +142,8 @@ def test_kill_9_then_resume(tmp_path):
     subprocess.run([sys.executable, "-c", SCRIPT, str(out), "resume"], check=True)
     run(tmp_path / "clean")
     assert (out / "generations.jsonl").read_bytes() == (tmp_path / "clean" / "generations.jsonl").read_bytes()
-    assert not list(out.rglob("*.tmp"))
+    assert not list(out.rglob("*.tmp")) and not list(out.glob(".tensorboard.*"))
+    assert tensorboard_scalars(out / "tensorboard") == tensorboard_scalars(tmp_path / "clean" / "tensorboard")
 
 
 def test_dedupe_reuses_scores(tmp_path):

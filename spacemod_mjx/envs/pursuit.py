@@ -66,16 +66,22 @@ class PursuitEnv(Env):
     """The pursuit task for one body. ``fleeing`` makes it MEEnv."""
 
     def __init__(self, model: mjx.Model, body: physics.Body, fleeing: bool,
-                 task: TaskConfig | None = None, phys: PhysicsConfig | None = None):
+                 task: TaskConfig | None = None, phys: PhysicsConfig | None = None, training: bool = False):
         self.model = model
         self.body = body
         self.fleeing = fleeing
         self.task = task or TaskConfig()
         self.phys = phys or PhysicsConfig()
+        self.training = training
 
     def with_morphology(self, model: mjx.Model, body: physics.Body) -> "PursuitEnv":
         """The same task for another body (leaves may be traced)."""
-        return PursuitEnv(model, body, self.fleeing, self.task, self.phys)
+        return PursuitEnv(model, body, self.fleeing, self.task, self.phys, self.training)
+
+    def for_training(self) -> "PursuitEnv":
+        """The env the trainer collects from: its starts follow
+        ``task.train_start_distance_min``; evaluation keeps this env's."""
+        return PursuitEnv(self.model, self.body, self.fleeing, self.task, self.phys, training=True)
 
     # -- Env interface ------------------------------------------------------
 
@@ -92,8 +98,13 @@ class PursuitEnv(Env):
         return "mjx"
 
     def reset(self, rng: jax.Array) -> State:
+        distance = self.task.start_distance
+        if self.training and self.task.train_start_distance_min > 0:
+            rng, k_d = jax.random.split(rng)
+            lo, hi = jnp.log(self.task.train_start_distance_min), jnp.log(self.task.start_distance)
+            distance = jnp.exp(jax.random.uniform(k_d, minval=lo, maxval=hi))
         sim = scenario.initial_state(rng, mjx.make_data(self.model), self.phys,
-                                     self.task.start_distance, self.task.start_velocity)
+                                     distance, self.task.start_velocity)
         zero = jnp.zeros((), jnp.float32)
         metrics = {"distance": physics.separation(sim), "fuel_used": zero, "success": zero,
                    "out_of_bounds": zero, "time": zero}
