@@ -251,12 +251,16 @@ class TaskConfig:
     3-energy-module tank (3,595 N s) costs 18, a fifth of the success bonus, so
     fuel matters without making doing nothing the best policy."""
 
-    action_deadband: float = 0.0
+    action_deadband: float = 0.05
     """Per action axis, |a| below this fires nothing, and above it the demand
-    is (|a| - deadband) / (1 - deadband), so full thrust stays at |a| = 1. A
-    deadband makes coasting a wide region of the action space rather than the
-    single point a = 0, so a policy exploring with Gaussian noise does not
-    spend its tank on the noise. 0 is the paper's u = T_max a."""
+    is (|a| - deadband) / (1 - deadband), so full thrust stays at |a| = 1. 0
+    is the paper's u = T_max a. A policy's output is never exactly zero: a
+    trained one idles at a few percent of thrust on every axis in every step,
+    which over an episode is a large part of a tank. A deadband of 0.05 lets
+    the deterministic policy coast, while exploration noise (std 0.3) still
+    fires almost every step; it raised the capture rate and cut fuel use by a
+    third in our runs (docs/learning.md). Wider ones (0.2) made coasting so
+    easy that PPO learned nothing else."""
 
     train_start_distance_min: float = 0.0
     """m. 0: training episodes start at start_distance, like every other

@@ -169,8 +169,9 @@ def test_action_deadband_exponent_and_their_inverse():
     a = jnp.array([0.15, -0.6, 1.0])
     assert np.allclose(np.asarray(e.demand(a)), [0.0, -0.5, 1.0], atol=1e-6)
     assert np.allclose(np.asarray(e.demand(e.action_for(jnp.array([0.0, -0.5, 0.25])))), [0.0, -0.5, 0.25], atol=1e-6)
-    assert np.allclose(np.asarray(env().demand(a)), np.asarray(a))        # default: the paper's u = T_max a
-    cubic = pursuit.make("feenv", env().model, env().body, TaskConfig(action_exponent=3.0))
+    paper = pursuit.make("feenv", env().model, env().body, TaskConfig(action_deadband=0.0))
+    assert np.allclose(np.asarray(paper.demand(a)), np.asarray(a))        # the paper's u = T_max a
+    cubic = pursuit.make("feenv", env().model, env().body, TaskConfig(action_deadband=0.0, action_exponent=3.0))
     assert np.allclose(np.asarray(cubic.demand(jnp.array([0.5, -0.2, 1.0]))), [0.125, -0.008, 1.0], atol=1e-6)
     d = jnp.array([0.3, -0.01, 0.0])
     assert np.allclose(np.asarray(cubic.demand(cubic.action_for(d))), np.asarray(d), atol=1e-6)
