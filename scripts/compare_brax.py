@@ -30,13 +30,7 @@ from spacemod_mjx.io import atomic_write_text
 def make_evaluator(env, cfg: PPOConfig, episodes: int, seed: int):
     """evaluate(normalizer, policy_params) -> eval report, compiled once for any parameters."""
     nets = ppo.make_networks(cfg, env.observation_size, env.action_size)
-    keys = jax.random.split(jax.random.PRNGKey(seed), episodes)
-
-    @jax.jit
-    def outcomes(normalizer, policy_params):
-        act = ppo.deterministic_policy(nets, normalizer, policy_params)
-        return jax.vmap(lambda k: policy_io.episode_outcome(env, lambda s: act(s.obs), k))(keys)
-
+    outcomes = jax.jit(policy_io.params_outcomes(env, nets, episodes, seed))
     return lambda normalizer, policy_params: policy_io.summarize(*outcomes(normalizer, policy_params))
 
 

@@ -28,13 +28,8 @@ from spacemod_mjx.io import atomic_write_text
 def evaluate_members(env, cfg: PPOConfig, members: ppo.Member, episodes: int, seed: int) -> list[dict]:
     """The eval report of every member's deterministic policy on ``env`` (one shared body)."""
     nets = ppo.make_networks(cfg, env.observation_size, env.action_size)
-    keys = jax.random.split(jax.random.PRNGKey(seed), episodes)
-
-    def member(normalizer, policy_params):
-        act = ppo.deterministic_policy(nets, normalizer, policy_params)
-        return jax.vmap(lambda k: policy_io.episode_outcome(env, lambda s: act(s.obs), k))(keys)
-
-    outs = jax.jit(jax.vmap(member))(members.normalizer, members.params.policy)
+    outcomes = policy_io.params_outcomes(env, nets, episodes, seed)
+    outs = jax.jit(jax.vmap(outcomes))(members.normalizer, members.params.policy)
     outs = [np.asarray(x) for x in outs]
     return [policy_io.summarize(*(x[i] for x in outs)) for i in range(outs[0].shape[0])]
 

@@ -204,6 +204,20 @@ def summarize(ret, succ, fuel, t) -> dict:
             "mean_capture_time": float(t[won].mean()) if won.any() else None}
 
 
+def params_outcomes(env, nets, episodes: int, seed: int = 0):
+    """outcomes(normalizer, policy_params) -> the :func:`episode_outcome` arrays [episodes]
+    of the deterministic policy those parameters give, on the same fresh episodes
+    for any parameters (pure; jit or vmap it over members)."""
+    from spacemod_mjx import ppo
+
+    keys = jax.random.split(jax.random.PRNGKey(seed), episodes)
+
+    def outcomes(normalizer, policy_params):
+        act = ppo.deterministic_policy(nets, normalizer, policy_params)
+        return jax.vmap(lambda k: episode_outcome(env, lambda s: act(s.obs), k))(keys)
+    return outcomes
+
+
 def evaluate(env, act, episodes: int, seed: int = 0) -> dict:
     """Fresh episodes of ``env`` under the deterministic ``act(obs)``: success rate, return, fuel, capture time."""
     keys = jax.random.split(jax.random.PRNGKey(seed), episodes)

@@ -192,8 +192,7 @@ class PursuitEnv(Env):
         _, v_p = physics.to_local(sim.ref, t, p.rho + p.rho_c, p.v + p.v_c)
         r_e, v_e = physics.to_local(sim.ref, t, e.rho + e.rho_c, e.v + e.v_c)
         r, v = physics.local_relative_state(sim, self.phys)
-        _, t_close, miss = cw.closest_point(r, v, sim.ref.mean_motion, self.task.shaping_horizon,
-                                            self.task.shaping_samples)
+        _, t_close, miss = self.closest_point(sim)
         fuel_left = 1.0 - sim.impulse / jnp.maximum(self.body.impulse_budget, 1e-9)
         time_left = 1.0 - sim.steps.astype(jnp.float32) / self.task.episode_steps
         q_local = attitude.quat_mul(attitude.mat_to_quat(frame), sim.q)
