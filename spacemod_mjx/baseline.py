@@ -45,6 +45,9 @@ def brax_kwargs(cfg: PPOConfig, episode_steps: int) -> dict:
     so batch_size = num_envs / num_minibatches gives the same 2,048 steps and
     minibatches of 512.
     """
+    if cfg.learning_rate_end is not None:
+        raise ValueError("brax's ppo.train has no linear learning-rate decay: "
+                         "compare with learning_rate_end None")
     return dict(
         num_timesteps=cfg.num_updates * cfg.steps_per_update, num_envs=cfg.num_envs,
         episode_length=episode_steps, unroll_length=cfg.unroll_length,

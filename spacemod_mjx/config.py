@@ -367,6 +367,11 @@ class PPOConfig:
     0.1 but not at 0.25 (a tank lasts tens of steps). 0.3 explores widely at
     first and PPO narrows it; 0.1 learned more slowly in our measurements
     (docs/learning.md)."""
+    learning_rate_end: float | None = None
+    """None: the learning rate stays learning_rate throughout (as in the
+    paper and brax's ppo.train). A number: it falls linearly to this value
+    over the run's gradient steps, the usual PPO annealing, so the last
+    updates refine the policy instead of moving it as far as the first."""
     updates_per_chunk: int = 10
     """Updates compiled into one call; progress is printed after each chunk."""
 
@@ -380,6 +385,9 @@ class PPOConfig:
                              f"({self.num_minibatches})")
         if not self.learning_rate > 0:
             raise ValueError(f"learning_rate must be positive, got {self.learning_rate!r}")
+        if self.learning_rate_end is not None and not 0 <= self.learning_rate_end <= self.learning_rate:
+            raise ValueError(f"learning_rate_end must be None or in [0, learning_rate], "
+                             f"got {self.learning_rate_end!r}")
         if not (0 < self.discounting <= 1 and 0 <= self.gae_lambda <= 1):
             raise ValueError("need 0 < discounting <= 1 and 0 <= gae_lambda <= 1")
         if not self.hidden_sizes or any(not isinstance(h, int) or h < 1 for h in self.hidden_sizes):

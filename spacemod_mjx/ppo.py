@@ -100,7 +100,11 @@ def init_params(key, nets, obs_size: int = pursuit.OBS_SIZE):
 
 
 def make_optimizer(cfg: PPOConfig):
-    return optax.chain(optax.clip_by_global_norm(cfg.max_grad_norm), optax.adam(cfg.learning_rate))
+    lr = cfg.learning_rate
+    if cfg.learning_rate_end is not None:
+        sgd_steps = cfg.num_updates * cfg.num_epochs * cfg.num_minibatches
+        lr = optax.linear_schedule(cfg.learning_rate, cfg.learning_rate_end, sgd_steps)
+    return optax.chain(optax.clip_by_global_norm(cfg.max_grad_norm), optax.adam(lr))
 
 
 # -- auto-reset ---------------------------------------------------------------

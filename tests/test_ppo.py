@@ -128,6 +128,27 @@ def test_ring_buffer_keeps_the_last_100_in_order():
     assert np.array_equal(np.sort(np.asarray(ring2)), np.arange(350.0, 450.0))
 
 
+def test_learning_rate_decays_linearly_to_its_end_value():
+    cfg = PPOConfig(total_steps=2048, num_envs=64, unroll_length=32, num_epochs=2, num_minibatches=4,
+                    learning_rate=1e-3, learning_rate_end=0.0)
+    opt = ppo.make_optimizer(cfg)
+    params = {"w": jnp.ones(3)}
+    state = opt.init(params)
+    grads = {"w": jnp.full(3, 0.1)}
+    sizes = []
+    for _ in range(cfg.num_updates * cfg.num_epochs * cfg.num_minibatches + 1):   # 8 SGD steps, then one more
+        upd, state = opt.update(grads, state, params)
+        sizes.append(float(jnp.abs(upd["w"][0])))
+    # Adam's first step is lr-sized; the schedule reaches 0 at the last SGD step.
+    assert sizes[0] == pytest.approx(1e-3, rel=1e-3) and sizes[4] == pytest.approx(0.5e-3, rel=1e-2)
+    assert sizes[-1] == 0.0
+    from spacemod_mjx import baseline
+    with pytest.raises(ValueError, match="learning-rate decay"):
+        baseline.brax_kwargs(cfg, 120)
+    with pytest.raises(ValueError, match="learning_rate_end"):
+        PPOConfig(learning_rate_end=2e-3)
+
+
 def test_short_run_learns_to_capture():
     # From 5 km instead of 50 the task is learnable in ~40k steps: PPO goes
     # from almost no captures to almost all, and the deterministic policy
