@@ -40,7 +40,7 @@ def place(state, rho_p, v_p, rho_e=(0.0, 0.0, 0.0), v_e=(0.0, 0.0, 0.0)):
 def test_reset_and_step_jit_with_documented_shapes():
     reset, step = jitted()
     s = reset(jax.random.PRNGKey(0))
-    assert s.obs.shape == (pursuit.OBS_SIZE,) and env().observation_size == 28 and env().action_size == 3
+    assert s.obs.shape == (pursuit.OBS_SIZE,) and env().observation_size == 34 and env().action_size == 3
     assert float(s.metrics["distance"]) == pytest.approx(TASK.start_distance, abs=0.05)
     assert float(s.obs[15]) == 1.0 and float(s.obs[16]) == 1.0          # full tank, full time
     assert np.allclose(np.asarray(s.obs[17:24]), [1, 0, 0, 0, 0, 0, 0], atol=1e-6)  # on the LVLH target
