@@ -224,8 +224,9 @@ class TaskConfig:
     shaping: str = "predicted_miss"
     """What Delta d measures. "distance": the separation, as in the paper.
     "predicted_miss": the closest approach over the next shaping_horizon s if
-    the pursuer stopped thrusting now, from the Clohessy-Wiltshire solution.
-    Both are potential-based shaping (the sum over an episode telescopes to
+    neither body thrusted from now on, under the full differential gravity
+    (orbit.coast_closest_point; the linear Clohessy-Wiltshire prediction errs
+    by kilometres on 50 km intercepts). Both are potential-based shaping (the sum over an episode telescopes to
     the start value minus the end value), so neither changes which policy is
     best; they differ in when a burn is paid for. With the separation, a burn
     that puts the pursuer on a collision course an hour ahead earns almost
@@ -237,8 +238,10 @@ class TaskConfig:
     """s, a little more than one orbit: every free relative orbit passes its
     closest point within it."""
 
-    shaping_samples: int = 241
-    """Times sampled over the horizon (25 s apart, ~250 m at 10 m/s closing)."""
+    shaping_samples: int = 61
+    """Times sampled over the horizon: 100 s apart, also the RK4 step of the
+    coast prediction (under 10 m of error at 50 km). Between samples the
+    closest approach is placed along the relative velocity."""
 
     shaping_scale: float = 0.0
     """m. 0: the shaping pays w_distance per metre everywhere. Above 0 it pays

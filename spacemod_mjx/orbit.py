@@ -383,6 +383,41 @@ def propagate(ref: ReferenceOrbit, t0, state: RelState, a_ext, dt, n: int,
     return state
 
 
+
+def coast_closest_point(ref: ReferenceOrbit, t, a: RelState, b: RelState, horizon: float, samples: int):
+    """Where a passes closest to b within ``horizon`` s if neither thrusts.
+
+    Both are integrated under the full differential gravity (RK4, ``samples``
+    static, evenly spaced over the horizon, one step apart). Near the closest
+    sample the relative motion is taken as a straight line, which places the
+    minimum between samples. The Clohessy-Wiltshire closed form
+    (``cw.closest_point``) is linear in the separation and, for the intercept
+    courses of a 50 km pursuit, errs by kilometres (tests/test_orbit.py),
+    as much as the capture shell is wide.
+
+    t: [] s; a, b: RelState. Returns (distance [] m, time from t [] s,
+    relative position a - b [3] m there, ECI axes).
+    """
+    t = jnp.asarray(t, jnp.float32)
+    dt = horizon / (samples - 1)
+    plain = lambda s: RelState(s.rho + s.rho_c, s.v + s.v_c, jnp.zeros_like(s.rho), jnp.zeros_like(s.v))
+    both = jax.tree_util.tree_map(lambda x, y: jnp.stack([x, y]), plain(a), plain(b))
+    advance = jax.vmap(lambda s, tt: step(ref, tt, s, jnp.zeros(3), dt, compensated=False), in_axes=(0, None))
+
+    def one(s, i):
+        return advance(s, t + i.astype(jnp.float32) * dt), (s.rho[0] - s.rho[1], s.v[0] - s.v[1])
+
+    last, (d, u) = jax.lax.scan(one, both, jnp.arange(samples - 1))
+    d = jnp.concatenate([d, (last.rho[0] - last.rho[1])[None]])
+    u = jnp.concatenate([u, (last.v[0] - last.v[1])[None]])
+    i = jnp.argmin(jnp.sum(d * d, axis=-1))
+    di, ui = d[i], u[i]
+    lo = jnp.where(i > 0, -dt, 0.0)
+    hi = jnp.where(i < samples - 1, dt, 0.0)
+    tau = jnp.clip(-_dot(di, ui) / jnp.maximum(_dot(ui, ui), 1e-12), lo, hi)
+    p = di + ui * tau
+    return jnp.sqrt(_dot(p, p)), i.astype(jnp.float32) * dt + tau, p
+
 # ----------------------------------------------------------------------------
 # Host helpers (numpy float64). The float64 reference orbit is *defined* from
 # the float32 fields: R = float64(radius), n = sqrt(mu / R^3), and the basis

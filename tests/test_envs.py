@@ -178,9 +178,10 @@ def test_action_deadband_exponent_and_their_inverse():
 
 
 def test_predicted_miss_shaping_pays_for_a_collision_course():
-    # The reference law's first burn aims the pursuer at the evader: the
-    # separation barely changes in that step, the predicted miss collapses,
-    # and the shaping pays for it at once.
+    # The reference law's first burn aims the pursuer at the evader (by CW,
+    # so it still misses by a few km under the full gravity): the separation
+    # barely changes in that step, the predicted miss collapses, and the
+    # shaping pays for it at once.
     reset, step = jitted()
     e = env()
     s = reset(jax.random.PRNGKey(0))
@@ -189,7 +190,7 @@ def test_predicted_miss_shaping_pays_for_a_collision_course():
     s2 = step(s, e.action_for(jax.jit(lambda p: reference.action(e, p))(s.pipeline_state)))
     m1 = float(miss(s2.pipeline_state))
     assert abs(float(s2.metrics["distance"]) - float(s.metrics["distance"])) < 2_000
-    assert m0 > 10_000 and m1 < 2_000
+    assert m0 > 10_000 and m1 < m0 / 5
     assert float(s2.reward) == pytest.approx(TASK.w_distance * (m0 - m1) - TASK.w_thrust * float(
         s2.pipeline_state.impulse) / PhysicsConfig().burn_time, rel=1e-3)
 

@@ -232,3 +232,49 @@ def test_jit_vmap_batch_of_8():
         # The traced constructor gives the same orbit as the host-side one.
         host = O.reference_orbit_from_point(np.asarray(refs.e1[i]), np.asarray(refs.e2[i]))
         np.testing.assert_allclose(O._frame64(host)[1], O._frame64(one[0])[1], atol=1e-7)
+
+
+def test_coast_closest_point_vs_float64_and_cw():
+    # Pursuer 50 km out on a CW intercept course for t = 4,200 s, evader at the
+    # reference point: the float32 RK4 prediction must match float64 two-body
+    # truth to metres, while the linear CW prediction errs by kilometres here.
+    from scipy.integrate import solve_ivp
+
+    from spacemod_mjx import cw
+    horizon, samples = 6_000.0, 61
+    cases = []
+    for seed in range(6):
+        rng = np.random.default_rng(100 + seed)
+        ref = O.reference_orbit_from_point(rng.normal(size=3), rng.normal(size=3))
+        frame = np.asarray(O.lvlh(ref, 0.0), np.float64)
+        n = float(ref.mean_motion)
+        x = 5e4 * rng.normal(size=3)
+        x *= 5e4 / np.linalg.norm(x)
+        xdot = np.asarray(cw.required_velocity(jnp.asarray(x, jnp.float32), n, 4_200.0), np.float64)
+        rho = frame.T @ x
+        v = frame.T @ xdot + np.cross(n * frame[2], rho)   # turning-frame -> inertial relative
+        cases.append((ref, O.rel_state(rho, v), O.rel_state(np.zeros(3), np.zeros(3)), x, xdot))
+    fn = jax.jit(jax.vmap(lambda r, a, b: O.coast_closest_point(r, 0.0, a, b, horizon, samples)))
+    d, t, p = fn(_stack([c[0] for c in cases]), _stack([c[1] for c in cases]), _stack([c[2] for c in cases]))
+    cw_err = []
+    for i, (ref, a, b, x, xdot) in enumerate(cases):
+        ts = np.arange(0.0, horizon + 0.25, 0.5)
+        truth = []
+        for s in (a, b):
+            r0, v0 = O.to_eci(ref, 0.0, s)
+            rhs = lambda _, y: np.concatenate([y[3:], -O.MU_EARTH * y[:3] / np.dot(y[:3], y[:3]) ** 1.5])
+            sol = solve_ivp(rhs, (0.0, horizon), np.concatenate([r0, v0]), method="DOP853",
+                            rtol=1e-12, atol=1e-6, t_eval=ts)
+            truth.append(sol.y[:3].T)
+        sep = np.linalg.norm(truth[0] - truth[1], axis=1)
+        k = int(np.argmin(sep))
+        assert abs(float(d[i]) - sep[k]) < 20.0, (i, float(d[i]), sep[k])
+        # The time of a closest approach is ill-conditioned; the position at
+        # the predicted time is not.
+        rel = truth[0] - truth[1]
+        at = np.array([np.interp(float(t[i]), ts, rel[:, c]) for c in range(3)])
+        assert np.linalg.norm(np.asarray(p[i], np.float64) - at) < 20.0, (i, np.asarray(p[i]), at)
+        cw_d = float(cw.closest_point(jnp.asarray(x, jnp.float32), jnp.asarray(xdot, jnp.float32),
+                                      float(ref.mean_motion), horizon, 2_401)[0])
+        cw_err.append(abs(cw_d - sep[k]))
+    assert min(cw_err) > 1_000.0, cw_err

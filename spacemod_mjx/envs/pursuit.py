@@ -25,7 +25,8 @@ turning frame:
 21:24  body rates relative to the local frame, body axes / 1 rad/s
 24:27  the zero-effort miss: where the pursuer would pass closest to the
        evader within ``task.shaping_horizon`` if it stopped thrusting now,
-       relative position there / d_p (Clohessy-Wiltshire, ``cw.closest_point``)
+       relative position there / d_p (full differential gravity,
+       ``orbit.coast_closest_point``; local frame at that time)
 27     time until that closest approach / shaping_horizon
 28:31  the zero-effort miss again, on a log scale: its direction times
        log(1 + |z| / d_work)
@@ -59,7 +60,7 @@ import jax
 import jax.numpy as jnp
 from brax.envs.base import Env, State
 
-from spacemod_mjx import attitude, cw, mjcf, orbit, physics, scenario
+from spacemod_mjx import attitude, mjcf, orbit, physics, scenario
 from spacemod_mjx import genome as G
 from spacemod_mjx._mjx import mjx
 from spacemod_mjx.config import MorphologyConfig, PhysicsConfig, TaskConfig
@@ -122,7 +123,8 @@ class PursuitEnv(Env):
         sim0 = state.pipeline_state
         sim, info = physics.control_step(self.model, self.body, self.phys, self.fleeing, sim0,
                                          self.demand(action))
-        outcome = self.outcome(sim0, sim, info)
+        closest = self.closest_point(sim)       # shared by the reward and the observation
+        outcome = self.outcome(sim0, sim, info, closest)
         done = outcome["success"] | outcome["out_of_bounds"] | outcome["spent"] | outcome["timeout"]
         truncation = outcome["timeout"] & ~(outcome["success"] | outcome["out_of_bounds"] | outcome["spent"])
         f32 = lambda x: jnp.asarray(x, jnp.float32)
@@ -131,16 +133,18 @@ class PursuitEnv(Env):
                    "fuel_used": physics.fuel_used_kg(sim, self.phys),
                    "success": f32(outcome["success"]), "out_of_bounds": f32(outcome["out_of_bounds"]),
                    "time": sim.steps.astype(jnp.float32) * self.phys.control_interval}
-        return state.replace(pipeline_state=sim, obs=self.observe(sim), reward=outcome["reward"],
+        return state.replace(pipeline_state=sim, obs=self.observe(sim, closest), reward=outcome["reward"],
                              done=f32(done), metrics=metrics, info={**state.info, "truncation": f32(truncation)})
 
     # -- Task ------------------------------------------------------------------
 
-    def outcome(self, sim0: physics.SimState, sim: physics.SimState, info: physics.StepInfo) -> dict:
-        """Reward and the reasons an episode ends, for one control step."""
+    def outcome(self, sim0: physics.SimState, sim: physics.SimState, info: physics.StepInfo,
+                closest=None) -> dict:
+        """Reward and the reasons an episode ends, for one control step
+        (``closest``: :meth:`closest_point` of ``sim``, if already computed)."""
         task = self.task
         d0, d1 = physics.separation(sim0), physics.separation(sim)
-        m0, m1 = self.shaping_distance(sim0), self.shaping_distance(sim)
+        m0, m1 = self.shaping_distance(sim0), self.shaping_distance(sim, closest)
         # Any substep inside the shell counts: at ~10 m/s a pursuer crosses the
         # 900 m shell in a minute and could slip between two control steps.
         success = jnp.any((info.distance > task.d_safe) & (info.distance < task.d_work))
@@ -172,26 +176,32 @@ class PursuitEnv(Env):
         m = jnp.abs(d) if p == 1 else jnp.abs(d) ** (1.0 / p)
         return jnp.where(d == 0, 0.0, jnp.sign(d) * (db + (1.0 - db) * m))
 
-    def shaping_distance(self, sim: physics.SimState):
+    def shaping_distance(self, sim: physics.SimState, closest=None):
         """The distance [] m whose decrease the reward pays for (``task.shaping``):
         the current separation, or the closest approach over the next
-        ``task.shaping_horizon`` s if the pursuer stopped thrusting now (CW)."""
+        ``task.shaping_horizon`` s if the pursuer stopped thrusting now
+        (``closest``: :meth:`closest_point` of ``sim``, if already computed)."""
         task = self.task
         if task.shaping == "distance":
             d = physics.separation(sim)
         else:
-            d = self.closest_point(sim)[0]
+            d = (self.closest_point(sim) if closest is None else closest)[0]
         if task.shaping_scale > 0:
             return task.shaping_scale * jnp.log1p(d / task.shaping_scale)
         return d
 
     def closest_point(self, sim: physics.SimState):
-        """(distance, time, position [3]) of the closest approach under free motion (CW)."""
-        r, v = physics.local_relative_state(sim, self.phys)
-        return cw.closest_point(r, v, sim.ref.mean_motion, self.task.shaping_horizon, self.task.shaping_samples)
+        """(distance [] m, time from now [] s, pursuer minus evader there [3] m
+        in the local frame at that time) of the closest approach within
+        ``task.shaping_horizon`` if neither thrusted from now on."""
+        t = sim.steps.astype(jnp.float32) * self.phys.control_interval
+        d, dt, p = orbit.coast_closest_point(sim.ref, t, sim.pursuer, sim.evader,
+                                             self.task.shaping_horizon, self.task.shaping_samples)
+        return d, dt, attitude.mv(orbit.lvlh(sim.ref, t + dt), p)
 
-    def observe(self, sim: physics.SimState) -> jax.Array:
-        """The observation vector [OBS_SIZE] (layout in the module docstring)."""
+    def observe(self, sim: physics.SimState, closest=None) -> jax.Array:
+        """The observation vector [OBS_SIZE] (layout in the module docstring);
+        ``closest`` as in :meth:`shaping_distance`."""
         t = sim.steps.astype(jnp.float32) * self.phys.control_interval
         frame = orbit.lvlh(sim.ref, t)
         omega = sim.ref.mean_motion * frame[2]
@@ -199,7 +209,7 @@ class PursuitEnv(Env):
         _, v_p = physics.to_local(sim.ref, t, p.rho + p.rho_c, p.v + p.v_c)
         r_e, v_e = physics.to_local(sim.ref, t, e.rho + e.rho_c, e.v + e.v_c)
         r, v = physics.local_relative_state(sim, self.phys)
-        _, t_close, miss = self.closest_point(sim)
+        _, t_close, miss = self.closest_point(sim) if closest is None else closest
         fuel_left = 1.0 - sim.impulse / jnp.maximum(self.body.impulse_budget, 1e-9)
         time_left = 1.0 - sim.steps.astype(jnp.float32) / self.task.episode_steps
         q_local = attitude.quat_mul(attitude.mat_to_quat(frame), sim.q)
