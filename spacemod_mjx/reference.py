@@ -30,16 +30,23 @@ class ReferenceConfig:
     """m/s; smaller velocity corrections are skipped to save fuel."""
 
 
+def velocity_to_gain(sim: physics.SimState, phys, cfg: ReferenceConfig = ReferenceConfig()):
+    """The velocity change [3] m/s, local frame, that puts the pursuer on a CW
+    transfer meeting the evader ``cfg.arrival`` s after the start (never less
+    than ``cfg.min_time_to_go`` ahead)."""
+    t = sim.steps.astype(jnp.float32) * phys.control_interval
+    x, x_dot = physics.local_relative_state(sim, phys)
+    time_to_go = jnp.maximum(cfg.arrival - t, cfg.min_time_to_go)
+    return cw.required_velocity(x, sim.ref.mean_motion, time_to_go) - x_dot
+
+
 def action(env, sim: physics.SimState, cfg: ReferenceConfig = ReferenceConfig()):
     """Physics demand [3] in [-1, 1] for ``env`` (a PursuitEnv) in state ``sim``
     (``env.action_for`` turns it into the env's action)."""
     phys, body = env.phys, env.body
     t = sim.steps.astype(jnp.float32) * phys.control_interval
-    n = sim.ref.mean_motion
     frame = orbit.lvlh(sim.ref, t)
-    x, x_dot = physics.local_relative_state(sim, phys)
-    time_to_go = jnp.maximum(cfg.arrival - t, cfg.min_time_to_go)
-    dv = frame.T @ (cw.required_velocity(x, n, time_to_go) - x_dot)      # ECI
+    dv = frame.T @ velocity_to_gain(sim, phys, cfg)                       # ECI
     dv = jnp.where(jnp.linalg.norm(dv) < cfg.deadband, 0.0, dv)
 
     # The demand is per axis of the guidance frame, as a fraction of the force

@@ -40,7 +40,7 @@ def place(state, rho_p, v_p, rho_e=(0.0, 0.0, 0.0), v_e=(0.0, 0.0, 0.0)):
 def test_reset_and_step_jit_with_documented_shapes():
     reset, step = jitted()
     s = reset(jax.random.PRNGKey(0))
-    assert s.obs.shape == (pursuit.OBS_SIZE,) and env().observation_size == 34 and env().action_size == 3
+    assert s.obs.shape == (pursuit.OBS_SIZE,) and env().observation_size == 37 and env().action_size == 3
     assert float(s.metrics["distance"]) == pytest.approx(TASK.start_distance, abs=0.05)
     assert float(s.obs[15]) == 1.0 and float(s.obs[16]) == 1.0          # full tank, full time
     assert np.allclose(np.asarray(s.obs[17:24]), [1, 0, 0, 0, 0, 0, 0], atol=1e-6)  # on the LVLH target
@@ -49,6 +49,15 @@ def test_reset_and_step_jit_with_documented_shapes():
     assert np.isfinite(np.asarray(s2.obs)).all() and float(s2.metrics["time"]) == 100.0
     assert 0 < float(s2.obs[15]) < 1.0 and float(s2.obs[16]) == pytest.approx(1 - 1 / TASK.episode_steps)
     assert np.abs(np.asarray(s2.obs)).max() < 10
+    # Log-scaled miss and position (1 km scale), and the plan, which the
+    # hand-made law flies (its demand is the plan over the burn).
+    r = np.linalg.norm(np.asarray(s.obs[0:3])) * TASK.start_distance
+    assert np.linalg.norm(np.asarray(s.obs[31:34])) == pytest.approx(np.log1p(r / TASK.d_work), rel=1e-4)
+    dv = np.asarray(reference.velocity_to_gain(s.pipeline_state, PhysicsConfig()))
+    assert np.allclose(np.asarray(s.obs[34:37]), dv / pursuit.VELOCITY_SCALE, atol=1e-5) and np.linalg.norm(dv) > 1
+    off = pursuit.make("feenv", env().model, env().body, dataclasses.replace(TASK, observe_plan=False))
+    obs_off = np.asarray(jax.jit(off.observe)(s.pipeline_state))
+    assert np.array_equal(obs_off[34:37], np.zeros(3)) and np.allclose(obs_off[:34], np.asarray(s.obs[:34]))
 
 
 def test_success_inside_the_shell_ends_with_bonus():

@@ -6,7 +6,7 @@ unbatched. A population is run by vmapping over environments and over a
 batched model: :func:`population_fns` swaps the morphology inside the vmap,
 which is how MuJoCo Playground randomises models.
 
-Observation (``OBS_SIZE`` = 34 floats, the same layout for every morphology
+Observation (``OBS_SIZE`` = 37 floats, the same layout for every morphology
 and both dynamics modes). Vectors are in the reference point's local frame
 (radial, along-track, orbit normal; ``orbit.lvlh``), velocities as seen in that
 turning frame:
@@ -31,6 +31,9 @@ turning frame:
 28:31  the zero-effort miss again, on a log scale: its direction times
        log(1 + |z| / d_work)
 31:34  the relative position on the same log scale
+34:37  the velocity to gain for a CW transfer that meets the evader 4,200 s
+       after the start (``reference.velocity_to_gain``, the hand-made law's
+       plan) / 50 m/s; zero if not ``task.observe_plan``
 ====== ======================================================================
 
 The paper observes r_p - r_e and the inertial velocities. Inertial velocities
@@ -41,7 +44,7 @@ relative motion (Clohessy-Wiltshire) is identical for every episode, so this
 is the paper's information in the coordinates where it is simplest. 50 m/s is
 of the order of n d_p, the relative speed of a drift-free orbit at 50 km.
 
-Entries 24:34 are a function of entries 0:6 and the known mean motion, so
+Entries 24:37 are functions of entries 0:16 and the known mean motion, so
 they add no information; they add the one derived quantity every pursuit
 guidance law is built on. The burn that removes a miss z due in t seconds is
 close to linear in z (``cw.transition``), while computing z from position and
@@ -50,8 +53,9 @@ network would have to learn from scratch in every one of a population's
 trainings. Scaled by d_p, a miss of the 1 km that decides success is 0.02,
 and after normalisation the network barely tells 500 m from 2 km; the log
 scale (0.4 at 500 m, 1.1 at 2 km, 3.9 at 50 km) resolves the last kilometres
-as finely as the first tens. With it, MEEnv learned several times faster
-(docs/learning.md).
+as finely as the first tens. Entries 34:37 are a plan, not a command: the
+policy decides when and how much of it to fly. Each of the three raised the
+capture rate sharply (docs/learning.md).
 """
 
 from __future__ import annotations
@@ -60,12 +64,12 @@ import jax
 import jax.numpy as jnp
 from brax.envs.base import Env, State
 
-from spacemod_mjx import attitude, mjcf, orbit, physics, scenario
+from spacemod_mjx import attitude, mjcf, orbit, physics, reference, scenario
 from spacemod_mjx import genome as G
 from spacemod_mjx._mjx import mjx
 from spacemod_mjx.config import MorphologyConfig, PhysicsConfig, TaskConfig
 
-OBS_SIZE = 34
+OBS_SIZE = 37
 VELOCITY_SCALE = 50.0   # m/s
 RATE_SCALE = 1.0        # rad/s
 
@@ -221,6 +225,7 @@ class PursuitEnv(Env):
             jnp.where(self.body.impulse_budget > 0, fuel_left, 0.0)[None], time_left[None],
             q_local, w_local / RATE_SCALE, miss / d, (t_close / self.task.shaping_horizon)[None],
             _log_scaled(miss, self.task.d_work), _log_scaled(r, self.task.d_work),
+            reference.velocity_to_gain(sim, self.phys) / vs if self.task.observe_plan else jnp.zeros(3),
         ]).astype(jnp.float32)
 
 
