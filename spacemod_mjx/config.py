@@ -265,14 +265,15 @@ class TaskConfig:
     third in our runs (docs/learning.md). Wider ones (0.2) made coasting so
     easy that PPO learned nothing else."""
 
-    observe_plan: bool = True
+    observe_plan: bool | None = None
     """Fill observation entries 34:37 with the hand-made law's plan, the
     velocity to gain for a CW transfer that meets the evader 4,200 s after the
     start (reference.velocity_to_gain); False leaves them zero, so the layout
-    and the policy format stay the same either way. Measured in
-    docs/learning.md: with the plan FEEnv learned to 99 % capture on a third
-    of the fuel the law itself uses; on MEEnv, whose fleeing evader makes that
-    fixed arrival costly, the plan did not help."""
+    and the policy format stay the same either way. None: on in FEEnv, off in
+    MEEnv. Measured (docs/learning.md, six_thrusters, 800k steps): FEEnv
+    learned to 99 % capture with the plan, on a third of the fuel the law
+    itself uses; in MEEnv, whose fleeing evader makes that fixed arrival
+    costly, the plan lowered the capture rate on both seeds tried."""
 
     train_start_distance_min: float = 0.0
     """m. 0: training episodes start at start_distance, like every other

@@ -58,6 +58,7 @@ def test_reset_and_step_jit_with_documented_shapes():
     off = pursuit.make("feenv", env().model, env().body, dataclasses.replace(TASK, observe_plan=False))
     obs_off = np.asarray(jax.jit(off.observe)(s.pipeline_state))
     assert np.array_equal(obs_off[34:37], np.zeros(3)) and np.allclose(obs_off[:34], np.asarray(s.obs[:34]))
+    assert env().observes_plan and not pursuit.make("meenv", env().model, env().body, TASK).observes_plan
 
 
 def test_success_inside_the_shell_ends_with_bonus():

@@ -33,7 +33,7 @@ turning frame:
 31:34  the relative position on the same log scale
 34:37  the velocity to gain for a CW transfer that meets the evader 4,200 s
        after the start (``reference.velocity_to_gain``, the hand-made law's
-       plan) / 50 m/s; zero if not ``task.observe_plan``
+       plan) / 50 m/s; zero unless :attr:`PursuitEnv.observes_plan`
 ====== ======================================================================
 
 The paper observes r_p - r_e and the inertial velocities. Inertial velocities
@@ -194,6 +194,11 @@ class PursuitEnv(Env):
             return task.shaping_scale * jnp.log1p(d / task.shaping_scale)
         return d
 
+    @property
+    def observes_plan(self) -> bool:
+        """Whether entries 34:37 hold the plan (``task.observe_plan``; None: FEEnv only)."""
+        return (not self.fleeing) if self.task.observe_plan is None else self.task.observe_plan
+
     def closest_point(self, sim: physics.SimState):
         """(distance [] m, time from now [] s, pursuer minus evader there [3] m
         in the local frame at that time) of the closest approach within
@@ -225,7 +230,7 @@ class PursuitEnv(Env):
             jnp.where(self.body.impulse_budget > 0, fuel_left, 0.0)[None], time_left[None],
             q_local, w_local / RATE_SCALE, miss / d, (t_close / self.task.shaping_horizon)[None],
             _log_scaled(miss, self.task.d_work), _log_scaled(r, self.task.d_work),
-            reference.velocity_to_gain(sim, self.phys) / vs if self.task.observe_plan else jnp.zeros(3),
+            reference.velocity_to_gain(sim, self.phys) / vs if self.observes_plan else jnp.zeros(3),
         ]).astype(jnp.float32)
 
 
