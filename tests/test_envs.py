@@ -135,7 +135,9 @@ def test_feenv_and_meenv_start_identically():
     b = jitted("meenv")[0](jax.random.PRNGKey(5))
     for x, y in zip(jax.tree_util.tree_leaves(a.pipeline_state), jax.tree_util.tree_leaves(b.pipeline_state)):
         assert np.array_equal(np.asarray(x), np.asarray(y))
-    assert np.array_equal(np.asarray(a.obs), np.asarray(b.obs))
+    # The observations differ only in the plan, which MEEnv leaves out by default.
+    assert np.array_equal(np.asarray(a.obs[:34]), np.asarray(b.obs[:34]))
+    assert np.array_equal(np.asarray(b.obs[34:]), np.zeros(3)) and np.linalg.norm(np.asarray(a.obs[34:])) > 0
 
 
 def test_registry_and_bad_name():
