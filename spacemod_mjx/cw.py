@@ -2,9 +2,12 @@
 
 Coordinates are the reference point's local frame (``orbit.lvlh``): x radial,
 y along-track, z orbit normal, velocities as seen in that turning frame. The
-linearisation is good to ~|rho| / R (under 1% at 50 km), which is what the
-reference law and the reward shaping need; the simulation itself integrates
-the full differential gravity.
+linearisation is good to ~|rho| / R in the state transition (under 1% at
+50 km), enough for the reference law's plan, which it re-makes every step.
+It is not enough for predicting a miss: an intercept it plans from 50 km
+passes 1-3.6 km wide, so the observation and the reward use
+``orbit.coast_closest_point`` instead. The simulation itself integrates the
+full differential gravity.
 """
 
 from __future__ import annotations
