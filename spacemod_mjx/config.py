@@ -226,8 +226,9 @@ class TaskConfig:
     "predicted_miss": the closest approach over the next shaping_horizon s if
     neither body thrusted from now on, under the full differential gravity
     (orbit.coast_closest_point; the linear Clohessy-Wiltshire prediction errs
-    by kilometres on 50 km intercepts). Both are potential-based shaping (the sum over an episode telescopes to
-    the start value minus the end value), so neither changes which policy is
+    by kilometres on 50 km intercepts). Both are potential-based shaping
+    (the sum over an episode telescopes to the start value minus the end
+    value), so neither changes which policy is
     best; they differ in when a burn is paid for. With the separation, a burn
     that puts the pursuer on a collision course an hour ahead earns almost
     nothing in the step it is made, while the free relative orbit swings the

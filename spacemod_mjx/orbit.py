@@ -383,7 +383,6 @@ def propagate(ref: ReferenceOrbit, t0, state: RelState, a_ext, dt, n: int,
     return state
 
 
-
 def coast_closest_point(ref: ReferenceOrbit, t, a: RelState, b: RelState, horizon: float, samples: int):
     """Where a passes closest to b within ``horizon`` s if neither thrusts.
 
