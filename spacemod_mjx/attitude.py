@@ -20,6 +20,8 @@ from __future__ import annotations
 import jax
 import jax.numpy as jnp
 
+from spacemod_mjx import loops
+
 
 def quat_mul(a, b):
     """Hamilton product a * b: [4] x [4] -> [4]."""
@@ -134,28 +136,38 @@ def rotation_step(q, w, torque, moments, axes, dt, substeps: int = 1):
     def one(carry, _):
         return _kick_drift_kick(*carry, kick, moments, axes, h), None
 
-    (q, l_p), _ = jax.lax.scan(one, (q, l_p), None, length=substeps)
+    (q, l_p), _ = loops.scan(one, (q, l_p), None, length=substeps)
     q = q / jnp.linalg.norm(q)
     return q, mv(axes, l_p / moments)
 
 
+# The free rotation's split: (principal axis, fraction of the step).
+_SPLIT = ((0, 0.5), (1, 0.5), (2, 1.0), (1, 0.5), (0, 0.5))
+
+
+def _about(q, l_p, i, h, moments, axes):
+    """Exact free rotation about principal axis i (a Python int, or a traced
+    one inside a loop) for h seconds: ([4], [3]) -> ([4], [3])."""
+    theta = l_p[i] / moments[i] * h
+    q = quat_mul(q, axis_angle(axes[:, i], theta))
+    # The body turns by theta about e_i, so its momentum components turn by -theta.
+    c, s = jnp.cos(theta), jnp.sin(theta)
+    j, k = (i + 1) % 3, (i + 2) % 3
+    lj, lk = l_p[j], l_p[k]
+    return q, l_p.at[j].set(c * lj + s * lk).at[k].set(-s * lj + c * lk)
+
+
 def _kick_drift_kick(q, l_p, kick, moments, axes, dt):
     l_p = l_p + kick
+    if loops.unrolled():
+        # Static axes: every index below is a constant, not a gather.
+        for i, f in _SPLIT:
+            q, l_p = _about(q, l_p, i, f * dt, moments, axes)
+    else:
+        def about(carry, axis_and_h):
+            return _about(*carry, *axis_and_h, moments, axes), None
 
-    def about(carry, axis_and_h):
-        q, l_p = carry
-        i, h = axis_and_h
-        e = jax.nn.one_hot(i, 3, dtype=q.dtype)
-        theta = l_p[i] / moments[i] * h
-        q = quat_mul(q, axis_angle(mv(axes, e), theta))
-        # The body turns by theta about e_i, so its momentum components turn by -theta.
-        c, s = jnp.cos(theta), jnp.sin(theta)
-        j, k = (i + 1) % 3, (i + 2) % 3
-        lj, lk = l_p[j], l_p[k]
-        l_p = l_p.at[j].set(c * lj + s * lk).at[k].set(-s * lj + c * lk)
-        return (q, l_p), None
-
-    order = jnp.array([0, 1, 2, 1, 0])
-    split = jnp.array([0.5, 0.5, 1.0, 0.5, 0.5]) * dt
-    (q, l_p), _ = jax.lax.scan(about, (q, l_p), (order, split))
+        order = jnp.array([i for i, _ in _SPLIT])
+        split = jnp.array([f for _, f in _SPLIT]) * dt
+        (q, l_p), _ = jax.lax.scan(about, (q, l_p), (order, split))
     return q, l_p + kick

@@ -33,6 +33,8 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
+from spacemod_mjx import loops
+
 MU_EARTH = 3.986004418e14  # m^3/s^2 (EGM2008 / WGS-84 GM)
 G0 = 9.80665  # m/s^2, standard gravity (for I_sp * g0)
 R_REF_DEFAULT = 6_971_393.0  # m; exactly representable in float32
@@ -406,7 +408,7 @@ def coast_closest_point(ref: ReferenceOrbit, t, a: RelState, b: RelState, horizo
     def one(s, i):
         return advance(s, t + i.astype(jnp.float32) * dt), (s.rho[0] - s.rho[1], s.v[0] - s.v[1])
 
-    last, (d, u) = jax.lax.scan(one, both, jnp.arange(samples - 1))
+    last, (d, u) = loops.scan(one, both, jnp.arange(samples - 1), unroll=10)
     d = jnp.concatenate([d, (last.rho[0] - last.rho[1])[None]])
     u = jnp.concatenate([u, (last.v[0] - last.v[1])[None]])
     i = jnp.argmin(jnp.sum(d * d, axis=-1))
