@@ -1,4 +1,6 @@
-"""Measured throughput of the physics: random-action rollouts of P bodies x N envs."""
+"""Measured speed: random-action physics rollouts of P bodies x N envs, the
+population trainer, one generation of the evolution, and brax's ppo.train
+run body by body on the same device (the suite of ``spacemod bench``)."""
 
 from __future__ import annotations
 
@@ -11,7 +13,7 @@ import numpy as np
 
 from spacemod_mjx import mjcf, operators, physics, rollout, scenario
 from spacemod_mjx._mjx import mjx
-from spacemod_mjx.config import GenomeConfig, MorphologyConfig, PhysicsConfig
+from spacemod_mjx.config import GenomeConfig, MorphologyConfig, PhysicsConfig, PPOConfig, TaskConfig
 
 
 def random_bodies(key, population: int, cfg: GenomeConfig = GenomeConfig(), lo: int = 4):
@@ -86,3 +88,125 @@ def env_throughput(population: int, envs: int, steps: int, seed: int = 0, repeat
         "device": str(jax.devices()[0].device_kind), "backend": jax.default_backend(),
         "physics": dataclasses.asdict(phys),
     }
+
+
+# -- the suite of `spacemod bench` ----------------------------------------------
+
+@dataclasses.dataclass(frozen=True)
+class BenchScale:
+    """What the suite runs at one scale."""
+
+    env_shapes: tuple[tuple[int, int], ...]
+    """(P bodies, N envs each) of the physics rollouts."""
+    env_steps: int
+    """Control steps per physics rollout."""
+    train_population: int
+    """P of the training measurement, and of brax's sequential equivalent."""
+    train_ppo: PPOConfig
+    """PPO settings of the training and brax measurements (steps per body included)."""
+    generation_preset: str
+    """The evolution preset (evolve.preset) whose generation is timed."""
+
+
+_SMOKE_PPO = PPOConfig(total_steps=2_048, num_envs=16, unroll_length=16, num_minibatches=2, num_epochs=2,
+                       updates_per_chunk=4)
+SCALES = {
+    # Fits a 2-core CPU in about two minutes, mostly compilation.
+    "quick": BenchScale(env_shapes=((1, 8), (16, 8), (64, 4)), env_steps=2, train_population=4,
+                        train_ppo=_SMOKE_PPO, generation_preset="smoke"),
+    # For an accelerator: the paper's settings, and 20 of its 391 updates for
+    # the training and brax measurements.
+    "full": BenchScale(env_shapes=((1, 2048), (16, 2048), (64, 2048)), env_steps=20, train_population=16,
+                       train_ppo=PPOConfig(total_steps=40_960), generation_preset="paper"),
+}
+
+
+def train_throughput(bodies: list, env_name: str, cfg: PPOConfig, seed: int = 0, log=None) -> dict:
+    """Population PPO over ``bodies`` (host genomes): wall time (compilation
+    included) and the steady env steps/s of the chunks after the first."""
+    from spacemod_mjx import ppo
+
+    marks = []
+    start = time.perf_counter()
+    r = ppo.train(seed, bodies, env_name, cfg, TaskConfig(), PhysicsConfig(), MorphologyConfig(), log=log,
+                  on_chunk=lambda done, _: marks.append((done, time.perf_counter())))
+    steady = None
+    if len(marks) >= 3:   # the first chunk pays the compilation
+        (u0, t0), (u1, t1) = marks[1], marks[-1]
+        steady = len(bodies) * (u1 - u0) * cfg.steps_per_update / (t1 - t0)
+    return {"population": len(bodies), "steps_per_body": cfg.num_updates * cfg.steps_per_update,
+            "seconds": time.perf_counter() - start, "steady_env_steps_per_s": steady,
+            "first_chunk_seconds": marks[1][1] - marks[0][1] if len(marks) > 1 else None,
+            "failed": int(np.asarray(r.failed).sum())}
+
+
+def generation_seconds(preset: str, seed: int = 0, log=None) -> dict:
+    """One generation of ``preset``: its G children trained and scored, timed
+    twice. The first call compiles; a run compiles once and then every
+    generation costs what the second call does."""
+    from spacemod_mjx import evolve
+
+    cfg = evolve.preset(preset, seed=seed)
+    genomes = jax.device_get(random_bodies(jax.random.PRNGKey(seed + 7), cfg.children, cfg.genome))
+    kids = [jax.tree_util.tree_map(lambda x: x[i], genomes) for i in range(cfg.children)]
+    evaluate = evolve.ppo_evaluator(cfg, log=log or (lambda _: None))
+    walls = []
+    for r in range(2):
+        t0 = time.perf_counter()
+        ev = evaluate(seed + r, kids)
+        jax.block_until_ready(ev.F)
+        walls.append(time.perf_counter() - t0)
+    return {"preset": preset, "children": cfg.children, "steps_per_body": cfg.ppo.num_updates * cfg.ppo.steps_per_update,
+            "first_seconds": walls[0], "seconds": walls[1], "generations": cfg.generations,
+            "run_estimate_seconds": walls[0] + walls[1] * cfg.generations}
+
+
+def brax_seconds_per_body(genome, env_name: str, cfg: PPOConfig, seed: int = 0) -> float:
+    """brax's ppo.train on one body, wall time with its compilation (which a
+    user running brax body after body pays for every body)."""
+    from spacemod_mjx import baseline
+    from spacemod_mjx.envs import pursuit
+
+    env = pursuit.for_genome(env_name, genome, TaskConfig(), PhysicsConfig(), MorphologyConfig())
+    return baseline.train(env, cfg, seed, run_evals=False)[1]
+
+
+def suite(scale: BenchScale, seed: int = 0, brax: bool = True, env_name: str = "meenv",
+          log=lambda _: None) -> dict:
+    """Every measurement of ``spacemod bench`` at ``scale``, as one dict."""
+    out = {"device": str(jax.devices()[0].device_kind), "backend": jax.default_backend(),
+           "jax": jax.__version__, "env": env_name, "scale": dataclasses.asdict(scale)}
+    rows = []
+    for p, n in scale.env_shapes:
+        log(f"physics: {p} bodies x {n} envs, {scale.env_steps} control steps")
+        r = env_throughput(p, n, scale.env_steps, seed, repeats=1, fleeing=env_name == "meenv")
+        rows.append({k: r[k] for k in ("population", "envs", "control_steps", "env_steps_per_s", "seconds",
+                                       "first_call_seconds", "all_finite")})
+        log(f"  {r['env_steps_per_s']:,.0f} env steps/s, {1e3 * r['seconds'] / scale.env_steps:.1f} ms per step")
+    out["physics"] = rows
+    out["env_steps_per_s"] = {f"{r['population']}x{r['envs']}": r["env_steps_per_s"] for r in rows}
+
+    host = jax.device_get(random_bodies(jax.random.PRNGKey(seed + 3), scale.train_population))
+    bodies = [jax.tree_util.tree_map(lambda x: x[i], host) for i in range(scale.train_population)]
+    log(f"training: {scale.train_population} bodies x {scale.train_ppo.total_steps} steps")
+    t = train_throughput(bodies, env_name, scale.train_ppo, seed)
+    out["training"] = t
+    out["train_steps_per_s"] = t["steady_env_steps_per_s"] or t["population"] * t["steps_per_body"] / t["seconds"]
+    log(f"  {out['train_steps_per_s']:,.0f} env steps/s with learning, {t['seconds']:.1f} s in all")
+
+    log(f"one generation of the {scale.generation_preset!r} preset")
+    g = generation_seconds(scale.generation_preset, seed)
+    out["generation"] = g
+    out["generation_seconds"] = g["seconds"]
+    log(f"  {g['seconds']:.1f} s ({g['first_seconds']:.1f} s with compilation); "
+        f"the whole run about {g['run_estimate_seconds'] / 60:.1f} min")
+
+    out["baseline_brax_seconds_per_morphology"] = None
+    if brax:
+        log(f"brax ppo.train: 1 body x {scale.train_ppo.total_steps} steps")
+        b = brax_seconds_per_body(bodies[0], env_name, scale.train_ppo, seed)
+        out["baseline_brax_seconds_per_morphology"] = b
+        out["speedup_vs_sequential_brax"] = b * t["population"] / t["seconds"]
+        log(f"  {b:.1f} s per body; {t['population']} bodies one after another {b * t['population']:.0f} s, "
+            f"{out['speedup_vs_sequential_brax']:.1f}x the population trainer's {t['seconds']:.1f} s")
+    return out

@@ -272,6 +272,44 @@ class Eval:
         return 0
 
 
+@dataclasses.dataclass(frozen=True)
+class Bench:
+    """Measure this machine: physics, population training and one generation, against brax's ppo.train."""
+
+    quick: bool = False
+    """A small scale for a CPU (about two minutes on two cores) instead of the
+    full one (paper settings; for a GPU, tens of minutes)."""
+    json: bool = False
+    """Print the results as one JSON object (progress goes to stderr)."""
+    out: Path | None = None
+    """Also write the JSON to this file, atomically."""
+    env: Literal["feenv", "meenv"] = "meenv"
+    seed: int = 0
+    brax: bool = True
+    """Time brax's ppo.train on one body (--no-brax skips it)."""
+
+    def run(self) -> int:
+        import jax
+
+        from spacemod_mjx import benchmarks
+        from spacemod_mjx.io import atomic_write_text
+
+        if self.out is not None and not self.out.resolve().parent.is_dir():
+            raise UserError(f"{self.out}: folder {self.out.resolve().parent} does not exist")
+        scale = "quick" if self.quick else "full"
+        log = lambda line: print(line, file=sys.stderr if self.json else sys.stdout, flush=True)
+        log(f"spacemod bench ({scale}) on {jax.devices()[0].device_kind}")
+        r = benchmarks.suite(benchmarks.SCALES[scale], self.seed, self.brax, self.env, log)
+        r["command"] = "spacemod bench" + (" --quick" if self.quick else "") + (
+            "" if self.brax else " --no-brax") + (f" --env {self.env}" if self.env != "meenv" else "")
+        text = json.dumps(r, indent=1, default=float)
+        if self.out is not None:
+            atomic_write_text(self.out, text)
+        if self.json:
+            print(json.dumps(r, default=float))
+        return 0
+
+
 COMMANDS = {
     "evolve": Evolve,
     "validate": Validate,
@@ -279,6 +317,7 @@ COMMANDS = {
     "simulate": Simulate,
     "train": Train,
     "eval": Eval,
+    "bench": Bench,
 }
 
 

@@ -95,9 +95,11 @@ def preset(name: str, **overrides) -> EvolveConfig:
         "smoke": dict(population=4, children=4, generations=3, n_init=6,
                       ppo=PPOConfig(total_steps=2_048, num_envs=16, unroll_length=16, num_minibatches=2,
                                     num_epochs=2, updates_per_chunk=4)),
-        "quick": dict(population=8, children=8, generations=8, n_init=8,
-                      ppo=PPOConfig(total_steps=40_960, num_envs=32, unroll_length=32, num_minibatches=4,
-                                    updates_per_chunk=8)),
+        # Fewer bodies, each trained long enough to learn: at 41k steps no
+        # body learned and the morphology terms alone ranked them.
+        "quick": dict(population=6, children=4, generations=5, n_init=8,
+                      ppo=PPOConfig(total_steps=122_880, num_envs=32, unroll_length=32, num_minibatches=4,
+                                    updates_per_chunk=10)),
         "paper": dict(population=16, children=16, generations=50, n_init=8, ppo=PPOConfig()),
     }
     if name not in presets:

@@ -399,6 +399,35 @@ def population(env: pursuit.PursuitEnv, in_axes, cfg: PPOConfig, updates: int | 
                       networks=nets)
 
 
+_POPULATIONS: dict = {}
+_POPULATIONS_KEPT = 8
+
+
+def cached_population(env: pursuit.PursuitEnv, in_axes, cfg: PPOConfig, updates: int, mesh=None) -> Population:
+    """:func:`population`, built once per configuration and then reused.
+
+    An evolution calls :func:`train` once per generation, with new bodies of
+    the same shapes. The compiled functions take the models and bodies as
+    arguments (``env``'s own are swapped out inside), so the program of one
+    generation serves the next; building it afresh would trace and compile
+    the whole trainer again every generation (35-40 s on a 2-core CPU for the
+    quick preset). The key holds everything the program depends on besides
+    argument shapes, which ``jax.jit`` tells apart itself: the env's kind and
+    configs, the PPO config, the chunk length, the mesh, which model leaves
+    are batched, and the backend (see ``loops``).
+    """
+    axes, treedef = jax.tree_util.tree_flatten(in_axes, is_leaf=lambda x: x is None)
+    # The run's length reaches the program only through a learning-rate decay.
+    program_cfg = cfg if cfg.learning_rate_end is not None else dataclasses.replace(cfg, total_steps=1)
+    key = (type(env), env.fleeing, env.task, env.phys, program_cfg, updates, mesh, treedef, tuple(axes),
+           jax.default_backend())
+    if key not in _POPULATIONS:
+        while len(_POPULATIONS) >= _POPULATIONS_KEPT:
+            _POPULATIONS.pop(next(iter(_POPULATIONS)))
+        _POPULATIONS[key] = population(env, in_axes, cfg, updates, mesh=mesh)
+    return _POPULATIONS[key]
+
+
 def member_keys(seed: int, p: int):
     """Independent keys [P, 2] of the members: member i's key depends on (seed, i) only,
     so a member trained alone with keys[i:i+1] sees the same randomness."""
@@ -478,9 +507,9 @@ def train(key_seed: int, genomes: Sequence, env_name: str, cfg: PPOConfig, task,
         models = shard_population(models, in_axes, mesh=mesh)
     total = cfg.num_updates
     chunk = min(cfg.updates_per_chunk, total)
-    pop = population(env, in_axes, cfg, chunk, mesh=mesh)
+    pop = cached_population(env, in_axes, cfg, chunk, mesh=mesh)
     tail = total % chunk
-    pop_tail = population(env, in_axes, cfg, tail, mesh=mesh) if tail else None
+    pop_tail = cached_population(env, in_axes, cfg, tail, mesh=mesh) if tail else None
     start = time.perf_counter()
     members = pop.init(keys, models, bodies)
     curves, done = [], 0

@@ -128,3 +128,13 @@ def test_evolve_rejects_bad_runs_before_any_work(tmp_path, capsys):
     assert main(["evolve", "--preset", "huge"]) == 2
     assert main(["evolve", "--algo", "pso"]) == 2
     assert (full / "x").read_text() == "data"       # nothing was touched
+
+
+def test_bench_rejects_bad_flags_before_any_work(tmp_path, capsys):
+    # The suite itself runs in CI (`spacemod bench --quick`); it is minutes, not a test.
+    assert main(["bench", "--out", str(tmp_path / "missing" / "bench.json")]) == 2
+    err = capsys.readouterr().err
+    assert "does not exist" in err and len(err.strip().splitlines()) == 1
+    assert main(["bench", "--env", "xenv"]) == 2
+    err = capsys.readouterr().err
+    assert "xenv" in err and len(err.strip().splitlines()) == 1

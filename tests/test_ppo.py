@@ -61,7 +61,7 @@ def setup():
     gs = [J.load(GENOMES / n) for n in NAMES]
     env, models, in_axes, bodies = ppo.population_setup(gs, "feenv", TaskConfig(), PhysicsConfig(),
                                                         MorphologyConfig())
-    return gs, env, models, in_axes, bodies, ppo.population(env, in_axes, CFG)
+    return gs, env, models, in_axes, bodies, ppo.cached_population(env, in_axes, CFG, CFG.updates_per_chunk)
 
 
 def run(models, bodies, keys, chunks=1):
@@ -114,6 +114,28 @@ def test_nan_member_fails_alone_and_others_are_unchanged():
     for i in range(3):
         assert leaves_equal(member(m.params, i), member(bad.params, i))
         assert leaves_equal(member(c, i), member(cb, i))
+
+
+def test_one_compiled_program_serves_other_bodies():
+    # Evolution reuses one generation's program for the next one's bodies.
+    # The program closes over the env of the bodies it was built for; fed
+    # other bodies, it must give exactly what a program built for them does.
+    gs, env, models, in_axes, bodies, pop = setup()
+    rotated = gs[1:] + gs[:1]
+    env_r, models_r, in_axes_r, bodies_r = ppo.population_setup(rotated, "feenv", TaskConfig(), PhysicsConfig(),
+                                                                MorphologyConfig())
+    flat = lambda t: jax.tree_util.tree_flatten(t, is_leaf=lambda x: x is None)
+    assert flat(in_axes_r) == flat(in_axes)
+    keys = ppo.member_keys(SEED + 1, 4)
+    fresh = ppo.population(env_r, in_axes_r, CFG)
+    want = fresh.init(keys, models_r, bodies_r)
+    got = pop.init(keys, models_r, bodies_r)
+    assert leaves_equal(want, got)
+    want, _ = fresh.chunk(want, models_r, bodies_r)
+    got, _ = pop.chunk(got, models_r, bodies_r)
+    assert leaves_equal(want.params, got.params) and leaves_equal(want.ring, got.ring)
+    # ppo.train finds the program by its configuration, not by the bodies.
+    assert ppo.cached_population(env_r, in_axes_r, CFG, CFG.updates_per_chunk) is pop
 
 
 def test_ring_buffer_keeps_the_last_100_in_order():
