@@ -141,24 +141,27 @@ def train_throughput(bodies: list, env_name: str, cfg: PPOConfig, seed: int = 0,
 
 
 def generation_seconds(preset: str, seed: int = 0, log=None) -> dict:
-    """One generation of ``preset``: its G children trained and scored, timed
-    twice. The first call compiles; a run compiles once and then every
-    generation costs what the second call does."""
-    from spacemod_mjx import evolve
+    """One generation of ``preset``: its G children trained and scored.
+
+    A run compiles its trainer once (``ppo.cached_population``), so after
+    :func:`train_throughput` at the same P and PPO settings this is what every
+    generation costs; ``compiled`` says whether this call had to compile.
+    """
+    from spacemod_mjx import evolve, ppo
 
     cfg = evolve.preset(preset, seed=seed)
     genomes = jax.device_get(random_bodies(jax.random.PRNGKey(seed + 7), cfg.children, cfg.genome))
     kids = [jax.tree_util.tree_map(lambda x: x[i], genomes) for i in range(cfg.children)]
     evaluate = evolve.ppo_evaluator(cfg, log=log or (lambda _: None))
-    walls = []
-    for r in range(2):
-        t0 = time.perf_counter()
-        ev = evaluate(seed + r, kids)
-        jax.block_until_ready(ev.F)
-        walls.append(time.perf_counter() - t0)
+    built = ppo.compiled_programs()
+    t0 = time.perf_counter()
+    ev = evaluate(seed, kids)
+    wall = time.perf_counter() - t0
     return {"preset": preset, "children": cfg.children, "steps_per_body": cfg.ppo.num_updates * cfg.ppo.steps_per_update,
-            "first_seconds": walls[0], "seconds": walls[1], "generations": cfg.generations,
-            "run_estimate_seconds": walls[0] + walls[1] * cfg.generations}
+            "seconds": wall, "compiled": ppo.compiled_programs() != built, "generations": cfg.generations,
+            "failed": int(np.sum(~np.isfinite(ev.F))),
+            # generation 0 trains the P initial bodies, then G children per generation
+            "run_estimate_seconds": wall * (cfg.generations + cfg.population / cfg.children)}
 
 
 def brax_seconds_per_body(genome, env_name: str, cfg: PPOConfig, seed: int = 0) -> float:
@@ -198,7 +201,7 @@ def suite(scale: BenchScale, seed: int = 0, brax: bool = True, env_name: str = "
     g = generation_seconds(scale.generation_preset, seed)
     out["generation"] = g
     out["generation_seconds"] = g["seconds"]
-    log(f"  {g['seconds']:.1f} s ({g['first_seconds']:.1f} s with compilation); "
+    log(f"  {g['seconds']:.1f} s{' (compilation included)' if g['compiled'] else ''}; "
         f"the whole run about {g['run_estimate_seconds'] / 60:.1f} min")
 
     out["baseline_brax_seconds_per_morphology"] = None

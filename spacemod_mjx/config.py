@@ -266,15 +266,18 @@ class TaskConfig:
     third in our runs (docs/learning.md). Wider ones (0.2) made coasting so
     easy that PPO learned nothing else."""
 
-    observe_plan: bool | None = None
-    """Fill observation entries 34:37 with the hand-made law's plan, the
-    velocity to gain for a CW transfer that meets the evader 4,200 s after the
-    start (reference.velocity_to_gain); False leaves them zero, so the layout
-    and the policy format stay the same either way. None: on in FEEnv, off in
-    MEEnv. Measured (docs/learning.md, six_thrusters, 800k steps): FEEnv
-    learned to 99 % capture with the plan, on a third of the fuel the law
-    itself uses; in MEEnv, whose fleeing evader makes that fixed arrival
-    costly, the plan lowered the capture rate on both seeds tried."""
+    plan: str | None = None
+    """What observation entries 34:37 hold: the velocity to gain for a CW
+    transfer onto the evader (reference.velocity_to_gain), the hand-made
+    law's plan. "fixed": arriving 4,200 s after the start, the law's own
+    plan. "cheapest": arriving at whichever of 1,800, 2,400, ..., 7,200 s
+    after the start needs the least delta-v now, so that the plan follows an
+    evader that has fled instead of holding to the first arrival time. "off":
+    zeros, with the same layout and policy format. None: "fixed" in FEEnv,
+    "cheapest" in MEEnv. Measured (docs/learning.md, six_thrusters, 800k
+    steps): in FEEnv the fixed plan took capture from 83 % to 91-99 %; in
+    MEEnv the fixed plan lowered capture (its arrival costs the whole tank
+    once the evader has fled), and the cheapest one raised it."""
 
     train_start_distance_min: float = 0.0
     """m. 0: training episodes start at start_distance, like every other
@@ -319,6 +322,8 @@ class TaskConfig:
             raise ValueError(f"action_deadband must be in [0, 1), got {self.action_deadband!r}")
         if not self.shaping_scale >= 0:
             raise ValueError(f"shaping_scale must be non-negative, got {self.shaping_scale!r}")
+        if self.plan not in (None, "off", "fixed", "cheapest"):
+            raise ValueError(f"plan must be null, 'off', 'fixed' or 'cheapest', got {self.plan!r}")
         if not self.shaping_horizon > 0 or not isinstance(self.shaping_samples, int) or self.shaping_samples < 2:
             raise ValueError("need shaping_horizon > 0 and an integer shaping_samples >= 2")
         if not 0 <= self.d_safe < self.d_work:

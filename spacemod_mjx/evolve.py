@@ -39,7 +39,7 @@ from spacemod_mjx.config import (FitnessConfig, GenomeConfig, MorphologyConfig, 
                                  PhysicsConfig, PPOConfig, TaskConfig)
 from spacemod_mjx.io import atomic_write, atomic_write_text
 
-RUN_FORMAT = "spacemod-run/4"  # /4: observations add log-scaled miss and position, and a CW plan
+RUN_FORMAT = "spacemod-run/5"  # /5: TaskConfig.plan, and MEEnv observes the cheapest CW plan
 
 
 class RunError(ValueError):

@@ -2,7 +2,7 @@
 
 A checkpoint is a directory::
 
-    policy.json     {"format": "spacemod-policy/4", "env": ..., "configs": {...}, "F": ..., "failed": ...}
+    policy.json     {"format": "spacemod-policy/5", "env": ..., "configs": {...}, "F": ..., "failed": ...}
     params.msgpack  flax-serialised {"policy", "value", "normalizer"} of one member
     genome.json     the body (spacemod_mjx.genome_json format)
     curve.json      the learning curve, one entry per update
@@ -29,8 +29,9 @@ import numpy as np
 from spacemod_mjx import genome_json
 from spacemod_mjx.config import GenomeConfig, MorphologyConfig, PhysicsConfig, PPOConfig, TaskConfig
 
-FORMAT = "spacemod-policy/4"
-"""/2: 24 observations in the local orbital frame (/1 had 27 in inertial axes)."""
+FORMAT = "spacemod-policy/5"
+"""/5: TaskConfig.plan replaces observe_plan, and MEEnv observes the cheapest
+CW plan (/2 moved to the local orbital frame; /1 had 27 inertial observations)."""
 CONFIGS = {"ppo": PPOConfig, "task": TaskConfig, "physics": PhysicsConfig, "morphology": MorphologyConfig,
            "genome": GenomeConfig}
 

@@ -401,6 +401,7 @@ def population(env: pursuit.PursuitEnv, in_axes, cfg: PPOConfig, updates: int | 
 
 _POPULATIONS: dict = {}
 _POPULATIONS_KEPT = 8
+_POPULATIONS_BUILT = [0]
 
 
 def cached_population(env: pursuit.PursuitEnv, in_axes, cfg: PPOConfig, updates: int, mesh=None) -> Population:
@@ -425,7 +426,13 @@ def cached_population(env: pursuit.PursuitEnv, in_axes, cfg: PPOConfig, updates:
         while len(_POPULATIONS) >= _POPULATIONS_KEPT:
             _POPULATIONS.pop(next(iter(_POPULATIONS)))
         _POPULATIONS[key] = population(env, in_axes, cfg, updates, mesh=mesh)
+        _POPULATIONS_BUILT[0] += 1
     return _POPULATIONS[key]
+
+
+def compiled_programs() -> int:
+    """How many population programs :func:`cached_population` has built so far."""
+    return _POPULATIONS_BUILT[0]
 
 
 def member_keys(seed: int, p: int):

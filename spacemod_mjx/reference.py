@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import dataclasses
 
+import jax
 import jax.numpy as jnp
 
 from spacemod_mjx import attitude, cw, orbit, physics
@@ -28,16 +29,28 @@ class ReferenceConfig:
     """s; the plan never aims closer in time than this, so late re-plans stay gentle."""
     deadband: float = 0.2
     """m/s; smaller velocity corrections are skipped to save fuel."""
+    epochs: tuple[float, ...] = ()
+    """s after the start. Empty: the plan arrives at ``arrival``. Otherwise
+    at whichever of these epochs needs the least delta-v now."""
+
+
+# The plans an observation can carry (TaskConfig.plan).
+PLANS = {"fixed": ReferenceConfig(),
+         "cheapest": ReferenceConfig(epochs=tuple(1_800.0 + 600.0 * i for i in range(10)))}
 
 
 def velocity_to_gain(sim: physics.SimState, phys, cfg: ReferenceConfig = ReferenceConfig()):
     """The velocity change [3] m/s, local frame, that puts the pursuer on a CW
-    transfer meeting the evader ``cfg.arrival`` s after the start (never less
-    than ``cfg.min_time_to_go`` ahead)."""
+    transfer meeting the evader ``cfg.arrival`` s after the start, or at the
+    cheapest of ``cfg.epochs`` (never less than ``cfg.min_time_to_go`` ahead)."""
     t = sim.steps.astype(jnp.float32) * phys.control_interval
     x, x_dot = physics.local_relative_state(sim, phys)
-    time_to_go = jnp.maximum(cfg.arrival - t, cfg.min_time_to_go)
-    return cw.required_velocity(x, sim.ref.mean_motion, time_to_go) - x_dot
+    if not cfg.epochs:
+        time_to_go = jnp.maximum(cfg.arrival - t, cfg.min_time_to_go)
+        return cw.required_velocity(x, sim.ref.mean_motion, time_to_go) - x_dot
+    time_to_go = jnp.maximum(jnp.asarray(cfg.epochs, jnp.float32) - t, cfg.min_time_to_go)
+    dv = jax.vmap(lambda T: cw.required_velocity(x, sim.ref.mean_motion, T) - x_dot)(time_to_go)
+    return dv[jnp.argmin(jnp.sum(dv * dv, -1))]
 
 
 def action(env, sim: physics.SimState, cfg: ReferenceConfig = ReferenceConfig()):

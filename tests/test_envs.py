@@ -55,10 +55,13 @@ def test_reset_and_step_jit_with_documented_shapes():
     assert np.linalg.norm(np.asarray(s.obs[31:34])) == pytest.approx(np.log1p(r / TASK.d_work), rel=1e-4)
     dv = np.asarray(reference.velocity_to_gain(s.pipeline_state, PhysicsConfig()))
     assert np.allclose(np.asarray(s.obs[34:37]), dv / pursuit.VELOCITY_SCALE, atol=1e-5) and np.linalg.norm(dv) > 1
-    off = pursuit.make("feenv", env().model, env().body, dataclasses.replace(TASK, observe_plan=False))
+    off = pursuit.make("feenv", env().model, env().body, dataclasses.replace(TASK, plan="off"))
     obs_off = np.asarray(jax.jit(off.observe)(s.pipeline_state))
     assert np.array_equal(obs_off[34:37], np.zeros(3)) and np.allclose(obs_off[:34], np.asarray(s.obs[:34]))
-    assert env().observes_plan and not pursuit.make("meenv", env().model, env().body, TASK).observes_plan
+    assert env().plan == "fixed" and pursuit.make("meenv", env().model, env().body, TASK).plan == "cheapest"
+    # The cheapest plan never asks for more than the fixed one.
+    cheap = np.asarray(reference.velocity_to_gain(s.pipeline_state, PhysicsConfig(), reference.PLANS["cheapest"]))
+    assert np.linalg.norm(cheap) <= np.linalg.norm(dv) * (1 + 1e-5)
 
 
 def test_success_inside_the_shell_ends_with_bonus():
@@ -135,9 +138,10 @@ def test_feenv_and_meenv_start_identically():
     b = jitted("meenv")[0](jax.random.PRNGKey(5))
     for x, y in zip(jax.tree_util.tree_leaves(a.pipeline_state), jax.tree_util.tree_leaves(b.pipeline_state)):
         assert np.array_equal(np.asarray(x), np.asarray(y))
-    # The observations differ only in the plan, which MEEnv leaves out by default.
+    # The observations differ only in the plan: MEEnv's is the cheapest
+    # arrival, which at the start asks for no more than FEEnv's fixed one.
     assert np.array_equal(np.asarray(a.obs[:34]), np.asarray(b.obs[:34]))
-    assert np.array_equal(np.asarray(b.obs[34:]), np.zeros(3)) and np.linalg.norm(np.asarray(a.obs[34:])) > 0
+    assert 0 < np.linalg.norm(np.asarray(b.obs[34:])) <= np.linalg.norm(np.asarray(a.obs[34:])) * (1 + 1e-5)
 
 
 def test_registry_and_bad_name():

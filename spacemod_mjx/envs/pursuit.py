@@ -31,9 +31,11 @@ turning frame:
 28:31  the zero-effort miss again, on a log scale: its direction times
        log(1 + |z| / d_work)
 31:34  the relative position on the same log scale
-34:37  the velocity to gain for a CW transfer that meets the evader 4,200 s
-       after the start (``reference.velocity_to_gain``, the hand-made law's
-       plan) / 50 m/s; zero unless :attr:`PursuitEnv.observes_plan`
+34:37  the velocity to gain for a CW transfer onto the evader
+       (``reference.velocity_to_gain``, the hand-made law's plan) / 50 m/s,
+       arriving as :attr:`PursuitEnv.plan` says (``task.plan``): 4,200 s
+       after the start in FEEnv, at the cheapest of several arrival times
+       in MEEnv
 ====== ======================================================================
 
 The paper observes r_p - r_e and the inertial velocities. Inertial velocities
@@ -195,9 +197,10 @@ class PursuitEnv(Env):
         return d
 
     @property
-    def observes_plan(self) -> bool:
-        """Whether entries 34:37 hold the plan (``task.observe_plan``; None: FEEnv only)."""
-        return (not self.fleeing) if self.task.observe_plan is None else self.task.observe_plan
+    def plan(self) -> str:
+        """Which plan entries 34:37 hold: ``task.plan``, by default "fixed" in
+        FEEnv and "cheapest" in MEEnv."""
+        return self.task.plan or ("cheapest" if self.fleeing else "fixed")
 
     def closest_point(self, sim: physics.SimState):
         """(distance [] m, time from now [] s, pursuer minus evader there [3] m
@@ -230,7 +233,8 @@ class PursuitEnv(Env):
             jnp.where(self.body.impulse_budget > 0, fuel_left, 0.0)[None], time_left[None],
             q_local, w_local / RATE_SCALE, miss / d, (t_close / self.task.shaping_horizon)[None],
             _log_scaled(miss, self.task.d_work), _log_scaled(r, self.task.d_work),
-            reference.velocity_to_gain(sim, self.phys) / vs if self.observes_plan else jnp.zeros(3),
+            (jnp.zeros(3) if self.plan == "off" else
+             reference.velocity_to_gain(sim, self.phys, reference.PLANS[self.plan]) / vs),
         ]).astype(jnp.float32)
 
 
