@@ -79,6 +79,12 @@ class Export:
     """Genome file."""
     output: Annotated[Path, tyro.conf.arg(aliases=("-o",))] = Path("robot.xml")
     """Where to write the MJCF."""
+    glb: Path | None = None
+    """Also write the body as a GLB mesh: a box per module in its colour, a cone per nozzle."""
+    stl: Path | None = None
+    """Also write the body as one STL solid."""
+    png: Path | None = None
+    """Also write a three-quarter view of the body with a legend of module types."""
     genome: GenomeConfig = GenomeConfig()
     morphology: MorphologyConfig = MorphologyConfig()
     physics: PhysicsConfig = PhysicsConfig()
@@ -88,10 +94,22 @@ class Export:
         from spacemod_mjx.io import atomic_write_text
 
         g = _load_genome(self.file, self.genome)
-        _check_output(self.output)
+        extra = {k: p for k, p in (("glb", self.glb), ("stl", self.stl), ("png", self.png)) if p is not None}
+        for path in (self.output, *extra.values()):
+            _check_output(path)
         atomic_write_text(self.output, mjcf.standalone_xml(g, self.morphology, self.physics,
                                                             name=self.file.stem))
         print(f"wrote {self.output}")
+        if extra:
+            from spacemod_mjx import meshes
+
+            scene = meshes.body_scene(g, self.morphology)
+            for kind, path in extra.items():
+                if kind == "png":
+                    meshes.write_png(scene, path, title=self.file.stem)
+                else:
+                    meshes.write(scene, path, kind)
+                print(f"wrote {path}")
         return 0
 
 

@@ -76,6 +76,33 @@ def test_export_writes_loadable_mjcf(tmp_path, capsys):
     assert "does not exist" in capsys.readouterr().err
 
 
+def test_export_meshes_and_picture(tmp_path, capsys):
+    import matplotlib.image
+    import numpy as np
+    import trimesh
+
+    from spacemod_mjx import genome_json as J
+    g = J.load(GENOMES / "paper_fig1.json")
+    n_modules, n_thrusters = int(np.sum(g.live)), int(np.sum(np.asarray(g.live) & (np.asarray(g.types) == 3)))
+    glb, stl, png = tmp_path / "robot.glb", tmp_path / "robot.stl", tmp_path / "robot.png"
+    assert main(["export", str(GENOMES / "paper_fig1.json"), "-o", str(tmp_path / "robot.xml"),
+                 "--glb", str(glb), "--stl", str(stl), "--png", str(png)]) == 0
+    scene = trimesh.load(glb)
+    boxes = {k: v for k, v in scene.geometry.items() if k.startswith("module_")}
+    assert len(boxes) == n_modules and sum(k.startswith("nozzle_") for k in scene.geometry) == n_thrusters
+    assert "module_6_propulsion" in boxes
+    for box in boxes.values():   # a 0.3 m cube: 8 corners, 12 triangles
+        assert len(box.vertices) == 8 and len(box.faces) == 12
+        assert np.allclose(box.extents, 0.3, atol=1e-6)
+    solid = trimesh.load(stl)
+    assert np.allclose(solid.bounds, scene.bounds, atol=1e-4)
+    img = matplotlib.image.imread(png)
+    colours = {tuple(c) for c in np.round(img[..., :3].reshape(-1, 3) * 8).astype(int)}
+    assert img.shape[0] >= 400 and len(colours) > 10           # not blank: shaded modules and a legend
+    assert main(["export", str(GENOMES / "paper_fig1.json"), "--png", str(tmp_path / "no" / "x.png")]) == 2
+    assert "does not exist" in capsys.readouterr().err
+
+
 def test_simulate_writes_eci_trajectory(tmp_path, capsys):
     import numpy as np
     out = tmp_path / "traj.npz"
