@@ -13,3 +13,13 @@ __version__ = "0.1.0"
 # is set on import, unless the user already chose a value.
 if "xla_cpu_multi_thread_eigen" not in _os.environ.get("XLA_FLAGS", ""):
     _os.environ["XLA_FLAGS"] = (_os.environ.get("XLA_FLAGS", "") + " --xla_cpu_multi_thread_eigen=false").strip()
+
+# MuJoCo picks its OpenGL backend when it is first imported. Without a display
+# its default (GLFW) cannot render, while EGL renders off-screen both through
+# Mesa on CPU machines and through the NVIDIA driver; so headless Linux gets
+# EGL, where the library exists and the user has not chosen a backend.
+if _os.sys.platform.startswith("linux") and not _os.environ.get("DISPLAY") and "MUJOCO_GL" not in _os.environ:
+    import ctypes.util as _cu
+
+    if _cu.find_library("EGL"):
+        _os.environ["MUJOCO_GL"] = "egl"

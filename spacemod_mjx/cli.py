@@ -71,6 +71,21 @@ def _check_output(path: Path) -> None:
         raise UserError(f"{path}: folder {parent} is not writable")
 
 
+def _trained_policy(path: Path, g, what) -> tuple[dict, object]:
+    """(configs, act) of the checkpoint at ``path``, which must have been
+    trained for genome ``g`` (``what`` names it in the error)."""
+    from spacemod_mjx.genome_json import to_json
+    from spacemod_mjx.policy_io import PolicyError, load_policy
+
+    try:
+        trained_for, configs, act = load_policy(path)
+    except PolicyError as e:
+        raise UserError(str(e)) from None
+    if to_json(trained_for) != to_json(g):
+        raise UserError(f"--policy {path}: trained for another body than {what}")
+    return configs, act
+
+
 @dataclasses.dataclass(frozen=True)
 class Export:
     """Write a genome's body as a standalone MJCF file (loads in MuJoCo and its viewer)."""
@@ -147,15 +162,7 @@ class Simulate:
         if policy not in ("zero", "random"):
             if not Path(policy).is_dir():
                 raise UserError(f"--policy {policy!r}: expected zero, random or an existing policy directory")
-            from spacemod_mjx.genome_json import to_json
-            from spacemod_mjx.policy_io import PolicyError, load_policy
-
-            try:
-                trained_for, configs, policy = load_policy(self.policy)
-            except PolicyError as e:
-                raise UserError(str(e)) from None
-            if to_json(trained_for) != to_json(g):
-                raise UserError(f"--policy {self.policy}: trained for another body than {self.file}")
+            configs, policy = _trained_policy(Path(self.policy), g, self.file)
             # The policy only makes sense in the world it was trained in.
             morph, phys, task = configs["morphology"], configs["physics"], configs["task"]
         _check_output(self.out)
@@ -291,6 +298,51 @@ class Eval:
 
 
 @dataclasses.dataclass(frozen=True)
+class Render:
+    """Render one episode off-screen as an MP4: the body, its plumes, the evader, time, distance and fuel."""
+
+    source: Annotated[Path, tyro.conf.Positional]
+    """A genome file, or a run directory (its best body with its trained policy)."""
+    env: Literal["feenv", "meenv"] | None = None
+    """Task environment; default: the policy's, else feenv."""
+    policy: Path | None = None
+    """A policy checkpoint (spacemod train / RUN/policies/<id>); default for a
+    genome: the hand-made CW law of reference.py."""
+    seed: int = 0
+    out: Path = Path("rollout.mp4")
+    genome: GenomeConfig = GenomeConfig()
+
+    def run(self) -> int:
+        import jax
+
+        from spacemod_mjx import render
+        from spacemod_mjx.envs import pursuit
+
+        _check_output(self.out)
+        policy, g = self.policy, None
+        if self.source.is_dir():
+            policy = policy or self.source / "best" / "policy"
+            if not (self.source / "best" / "genome.json").is_file():
+                raise UserError(f"{self.source}: not a run directory with a best body (no best/genome.json)")
+            g = _load_genome(self.source / "best" / "genome.json", self.genome)
+        else:
+            g = _load_genome(self.source, self.genome)
+        if policy is not None:
+            configs, act = _trained_policy(policy, g, self.source)
+            env = pursuit.for_genome(self.env or configs["env"], g, configs["task"], configs["physics"],
+                                     configs["morphology"])
+            control, morph = (lambda s: act(s.obs)), configs["morphology"]
+        else:
+            env = pursuit.for_genome(self.env or "feenv", g)
+            control, morph = render.reference_control(env), MorphologyConfig()
+        tr = render.track(env, control, jax.random.PRNGKey(self.seed))
+        render.write_mp4(self.out, render.frames(g, tr, morph, env.phys))
+        print(f"wrote {self.out}: {len(tr.time)} frames, {'captured' if tr.success else 'not captured'} "
+              f"at {tr.time[-1]:.0f} s, {tr.fuel[-1]:.2f} kg of fuel")
+        return 0
+
+
+@dataclasses.dataclass(frozen=True)
 class Bench:
     """Measure this machine: physics, population training and one generation, against brax's ppo.train."""
 
@@ -335,6 +387,7 @@ COMMANDS = {
     "simulate": Simulate,
     "train": Train,
     "eval": Eval,
+    "render": Render,
     "bench": Bench,
 }
 

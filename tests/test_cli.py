@@ -4,6 +4,7 @@ import json
 import subprocess
 import sys
 
+import numpy as np
 import pytest
 
 from spacemod_mjx.cli import main
@@ -165,3 +166,17 @@ def test_bench_rejects_bad_flags_before_any_work(tmp_path, capsys):
     assert main(["bench", "--env", "xenv"]) == 2
     err = capsys.readouterr().err
     assert "xenv" in err and len(err.strip().splitlines()) == 1
+
+
+def test_render_writes_a_video_of_the_episode(tmp_path, capsys):
+    from spacemod_mjx import render
+    out = tmp_path / "rollout.mp4"
+    assert main(["render", str(GENOMES / "six_thrusters.json"), "--out", str(out)]) == 0
+    assert "captured" in capsys.readouterr().out
+    video = render.read_mp4(out)
+    assert video.shape[0] >= 30 and video.shape[1:] == (480, 640, 3)
+    first = video[0].astype(float)
+    assert first.std() > 5 and len(np.unique(first.reshape(-1, 3) // 32, axis=0)) > 5   # not blank
+    assert not np.array_equal(video[0], video[-1])
+    assert main(["render", str(tmp_path), "--out", str(tmp_path / "x.mp4")]) == 2
+    assert "not a run directory" in capsys.readouterr().err
