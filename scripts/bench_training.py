@@ -32,9 +32,7 @@ if __name__ == "__main__":
     a = p.parse_args()
     cfg = PPOConfig(total_steps=a.steps)
     task, phys, morph = TaskConfig(), PhysicsConfig(), MorphologyConfig()
-    genomes = benchmarks.random_bodies(jax.random.PRNGKey(a.seed), a.population)
-    host = jax.device_get(genomes)
-    gs = [jax.tree_util.tree_map(lambda x: x[i], host) for i in range(a.population)]
+    gs = benchmarks.random_genome_list(jax.random.PRNGKey(a.seed), a.population)
 
     t0 = time.perf_counter()
     res = ppo.train(a.seed, gs, a.env, cfg, task, phys, morph, log=print)

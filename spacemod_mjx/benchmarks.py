@@ -11,7 +11,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from spacemod_mjx import mjcf, operators, physics, rollout, scenario
+from spacemod_mjx import evolve, mjcf, operators, physics, rollout, scenario
 from spacemod_mjx._mjx import mjx
 from spacemod_mjx.config import GenomeConfig, MorphologyConfig, PhysicsConfig, PPOConfig, TaskConfig
 
@@ -24,6 +24,12 @@ def random_bodies(key, population: int, cfg: GenomeConfig = GenomeConfig(), lo: 
         jax.random.split(k_g, population), sizes)
     operators.check_bred(ok, "random genomes")
     return pop
+
+
+def random_genome_list(key, population: int, cfg: GenomeConfig = GenomeConfig()) -> list:
+    """:func:`random_bodies` as a list of host genomes, the form ``ppo.train`` takes."""
+    host = jax.device_get(random_bodies(key, population, cfg))
+    return [jax.tree_util.tree_map(lambda x: x[i], host) for i in range(population)]
 
 
 def build(population: int, seed: int = 0, phys: PhysicsConfig = PhysicsConfig(),
@@ -108,12 +114,11 @@ class BenchScale:
     """The evolution preset (evolve.preset) whose generation is timed."""
 
 
-_SMOKE_PPO = PPOConfig(total_steps=2_048, num_envs=16, unroll_length=16, num_minibatches=2, num_epochs=2,
-                       updates_per_chunk=4)
 SCALES = {
-    # Fits a 2-core CPU in about two minutes, mostly compilation.
+    # Fits a 2-core CPU in about two minutes, mostly compilation. Training at
+    # the smoke preset's P and PPO settings lets its generation reuse the program.
     "quick": BenchScale(env_shapes=((1, 8), (16, 8), (64, 4)), env_steps=2, train_population=4,
-                        train_ppo=_SMOKE_PPO, generation_preset="smoke"),
+                        train_ppo=evolve.preset("smoke").ppo, generation_preset="smoke"),
     # For an accelerator: the paper's settings, and 20 of its 391 updates for
     # the training and brax measurements.
     "full": BenchScale(env_shapes=((1, 2048), (16, 2048), (64, 2048)), env_steps=20, train_population=16,
@@ -147,11 +152,10 @@ def generation_seconds(preset: str, seed: int = 0, log=None) -> dict:
     :func:`train_throughput` at the same P and PPO settings this is what every
     generation costs; ``compiled`` says whether this call had to compile.
     """
-    from spacemod_mjx import evolve, ppo
+    from spacemod_mjx import ppo
 
     cfg = evolve.preset(preset, seed=seed)
-    genomes = jax.device_get(random_bodies(jax.random.PRNGKey(seed + 7), cfg.children, cfg.genome))
-    kids = [jax.tree_util.tree_map(lambda x: x[i], genomes) for i in range(cfg.children)]
+    kids = random_genome_list(jax.random.PRNGKey(seed + 7), cfg.children, cfg.genome)
     evaluate = evolve.ppo_evaluator(cfg, log=log or (lambda _: None))
     built = ppo.compiled_programs()
     t0 = time.perf_counter()
@@ -189,8 +193,7 @@ def suite(scale: BenchScale, seed: int = 0, brax: bool = True, env_name: str = "
     out["physics"] = rows
     out["env_steps_per_s"] = {f"{r['population']}x{r['envs']}": r["env_steps_per_s"] for r in rows}
 
-    host = jax.device_get(random_bodies(jax.random.PRNGKey(seed + 3), scale.train_population))
-    bodies = [jax.tree_util.tree_map(lambda x: x[i], host) for i in range(scale.train_population)]
+    bodies = random_genome_list(jax.random.PRNGKey(seed + 3), scale.train_population)
     log(f"training: {scale.train_population} bodies x {scale.train_ppo.total_steps} steps")
     t = train_throughput(bodies, env_name, scale.train_ppo, seed)
     out["training"] = t

@@ -319,7 +319,7 @@ class Render:
         from spacemod_mjx.envs import pursuit
 
         _check_output(self.out)
-        policy, g = self.policy, None
+        policy = self.policy
         if self.source.is_dir():
             policy = policy or self.source / "best" / "policy"
             if not (self.source / "best" / "genome.json").is_file():
@@ -364,8 +364,8 @@ class Bench:
         from spacemod_mjx import benchmarks
         from spacemod_mjx.io import atomic_write_text
 
-        if self.out is not None and not self.out.resolve().parent.is_dir():
-            raise UserError(f"{self.out}: folder {self.out.resolve().parent} does not exist")
+        if self.out is not None:
+            _check_output(self.out)
         scale = "quick" if self.quick else "full"
         log = lambda line: print(line, file=sys.stderr if self.json else sys.stdout, flush=True)
         log(f"spacemod bench ({scale}) on {jax.devices()[0].device_kind}")

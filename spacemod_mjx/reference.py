@@ -46,6 +46,7 @@ def velocity_to_gain(sim: physics.SimState, phys, cfg: ReferenceConfig = Referen
     t = sim.steps.astype(jnp.float32) * phys.control_interval
     x, x_dot = physics.local_relative_state(sim, phys)
     if not cfg.epochs:
+        # Kept apart from the search below so the law and FEEnv's plan round as measured.
         time_to_go = jnp.maximum(cfg.arrival - t, cfg.min_time_to_go)
         return cw.required_velocity(x, sim.ref.mean_motion, time_to_go) - x_dot
     time_to_go = jnp.maximum(jnp.asarray(cfg.epochs, jnp.float32) - t, cfg.min_time_to_go)

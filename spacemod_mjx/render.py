@@ -62,7 +62,7 @@ def track(env, control, key) -> Track:
         t2 = sim2.steps.astype(jnp.float32) * phys.control_interval
         q = attitude.quat_mul(attitude.mat_to_quat(orbit.lvlh(sim2.ref, t2)), sim2.q)
         rel = -physics.local_relative_state(sim2, phys)[0]
-        row = (q, rel, u * (env.body.thrust > 0), t2, s2.metrics["distance"], s2.metrics["fuel_used"],
+        row = (q, rel, u, t2, s2.metrics["distance"], s2.metrics["fuel_used"],
                s2.metrics["success"], s2.done)
         return s2, row
 
@@ -95,7 +95,7 @@ def _add_plume(scene, pos, direction, length):
     scene.ngeom += 1
 
 
-def frames(g, tr: Track, morph, phys, size=(480, 640), orbit_camera: bool = True) -> np.ndarray:
+def frames(g, tr: Track, morph, phys, size=(480, 640)) -> np.ndarray:
     """Render every row of ``tr`` for host genome ``g``: uint8 [T, H, W, 3]."""
     import mujoco
     from PIL import Image, ImageDraw
@@ -125,7 +125,7 @@ def frames(g, tr: Track, morph, phys, size=(480, 640), orbit_camera: bool = True
         shown = tr.rel[k] / max(d, 1e-9) * min(d, EVADER_SHOWN_WITHIN)
         data.qpos[mjcf.EVADER_QPOS] = np.concatenate([shown, [1.0, 0.0, 0.0, 0.0]])
         mujoco.mj_forward(model, data)
-        cam.azimuth = 135.0 + (0.5 * k if orbit_camera else 0.0)
+        cam.azimuth = 135.0 + 0.5 * k   # a slow turn, so that depth reads
         renderer.update_scene(data, cam)
         for slot, site in slots.items():
             # The site's z axis is the exhaust direction.
