@@ -343,6 +343,50 @@ class Render:
 
 
 @dataclasses.dataclass(frozen=True)
+class Report:
+    """Figures of a run (paper Figs. 6-12) in RUN/plots/ and one offline page, RUN/report.html."""
+
+    runs: Annotated[tuple[Path, ...], tyro.conf.Positional]
+    """Run directories of spacemod evolve. Each gets its own figures and page."""
+    labels: tuple[str, ...] = ()
+    """With several runs: one label per run for the comparison figure; runs
+    with the same label are seeds of one framework. Default: their algorithm."""
+    compare: Path | None = None
+    """With several runs: where the comparison figure goes (default:
+    plots/frameworks.png in the first run)."""
+    seed: int = 0
+    """Episode seed of the trajectory figure."""
+    trajectories: bool = True
+    """Fly the first and final best body for the trajectory figure
+    (--no-trajectories skips it: it compiles two episodes)."""
+
+    def run(self) -> int:
+        from spacemod_mjx import evolve, policy_io, report
+
+        if not self.runs:
+            raise UserError("give at least one run directory")
+        if self.labels and len(self.labels) != len(self.runs):
+            raise UserError(f"--labels: {len(self.labels)} labels for {len(self.runs)} runs")
+        if self.compare is not None:
+            _check_output(self.compare)
+        try:
+            runs = [report.load(r) for r in self.runs]
+        except evolve.RunError as e:
+            raise UserError(str(e)) from None
+        for r in runs:
+            try:
+                written = report.report(r, self.seed, self.trajectories)
+            except policy_io.PolicyError as e:
+                raise UserError(str(e)) from None
+            print(f"wrote {len(written) - 1} figures in {r.path / 'plots'} and {written[-1]}")
+        if len(runs) > 1:
+            out = self.compare or runs[0].path / "plots" / "frameworks.png"
+            report.plot_frameworks(runs, out, list(self.labels) or None, f"{runs[0].cfg.env}")
+            print(f"wrote {out}")
+        return 0
+
+
+@dataclasses.dataclass(frozen=True)
 class Bench:
     """Measure this machine: physics, population training and one generation, against brax's ppo.train."""
 
@@ -388,6 +432,7 @@ COMMANDS = {
     "train": Train,
     "eval": Eval,
     "render": Render,
+    "report": Report,
     "bench": Bench,
 }
 

@@ -5,8 +5,10 @@ RUN/
   generations.jsonl    one record per evaluated individual
   checkpoints/         gen_NNNN.npz, one per generation, written atomically
   best/                genome.json, robot.xml and policy/ of the best individual so far
-  policies/<id>/       every trained policy (spacemod eval / simulate --policy read them)
-  plots/fitness.png    best and mean fitness per generation (paper Fig. 7)
+  policies/<id>/       every trained policy (spacemod eval / simulate --policy read
+                       them) and its learning curve (curve.json)
+  plots/fitness.png    best and mean fitness per generation (paper Fig. 7); the
+                       other figures and report.html come from `spacemod report`
   tensorboard/         the same curves and per-generation child statistics as
                        TensorBoard events (``tensorboard --logdir RUN``)
 
@@ -166,7 +168,8 @@ def ppo_evaluator(cfg: EvolveConfig, log: Callable[[str], None] = print):
             for i, ident in enumerate(ids):
                 take = lambda t: jax.tree_util.tree_map(lambda x: x[i], t)
                 policy_io.save_member(folder / str(ident), genomes[i], cfg.env, configs, take(host.params),
-                                      take(host.normalizer), float(r.F[i]), bool(r.failed[i]))
+                                      take(host.normalizer), float(r.F[i]), bool(r.failed[i]),
+                                      {k: v[i] for k, v in r.curves.items()})
 
         return Evaluation(F=np.asarray(r.F, np.float64), success_rate=last(r.curves["success_rate"]),
                           fuel_used=last(r.curves["fuel_used"]),
@@ -325,15 +328,21 @@ def _read_checkpoint(path: Path, records: list[dict]) -> State:
     return state
 
 
-def _load_latest(run: Path, warn: Callable[[str], None]) -> State | None:
+def read_records(run: Path) -> list[dict]:
+    """RUN/generations.jsonl ([] if absent), or RunError naming a corrupted line."""
     records = []
-    path = run / "generations.jsonl"
+    path = Path(run) / "generations.jsonl"
     if path.exists():
         for n, line in enumerate(path.read_text().splitlines(), start=1):
             try:
                 records.append(json.loads(line))
             except json.JSONDecodeError:
                 raise RunError(f"{path}:{n}: corrupted record (not JSON)") from None
+    return records
+
+
+def _load_latest(run: Path, warn: Callable[[str], None]) -> State | None:
+    records = read_records(run)
     for ckpt in sorted((run / "checkpoints").glob("gen_*.npz"), reverse=True):
         try:
             return _read_checkpoint(ckpt, records)
@@ -413,20 +422,28 @@ def plot_fitness(run: Path, records: list[dict], population_history: list[tuple[
     plt.close(fig)
 
 
-def _population_history(records: list[dict], cfg: EvolveConfig) -> list[tuple[int, np.ndarray]]:
-    """Replay replacement from the records: the population's fitnesses after each generation."""
+def population_pools(records: list[dict], cfg: EvolveConfig) -> list[tuple[int, list[dict]]]:
+    """Replay replacement from the records: the population's records after each generation."""
     by_gen: dict[int, list[dict]] = {}
     for r in records:
         by_gen.setdefault(r["generation"], []).append(r)
-    history, pool = [], []
+    pools, pool = [], []
     for g in sorted(by_gen):
         pool = pool + by_gen[g]
-        f = np.array([r["fitness"] if r["fitness"] is not None else -np.inf for r in pool])
         if g > 0 and cfg.algo != "nsga2":
-            pool = [pool[i] for i in np.argsort(-f, kind="stable")[:cfg.population]]
-            f = np.array([r["fitness"] if r["fitness"] is not None else -np.inf for r in pool])
-        history.append((g, f))
-    return history
+            pool = [pool[i] for i in np.argsort(-record_fitness(pool), kind="stable")[:cfg.population]]
+        pools.append((g, pool))
+    return pools
+
+
+def record_fitness(records: list[dict]) -> np.ndarray:
+    """Fitness of records [N], -inf where it is missing (failed individuals)."""
+    return np.array([r["fitness"] if r["fitness"] is not None else -np.inf for r in records], np.float64)
+
+
+def _population_history(records: list[dict], cfg: EvolveConfig) -> list[tuple[int, np.ndarray]]:
+    """The population's fitnesses after each generation."""
+    return [(g, record_fitness(pool)) for g, pool in population_pools(records, cfg)]
 
 
 # ----------------------------------------------------------------------------

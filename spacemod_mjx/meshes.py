@@ -69,21 +69,15 @@ def write(scene: trimesh.Scene, path, file_type: str) -> None:
     atomic_write(Path(path), lambda tmp: Path(tmp).write_bytes(data))
 
 
-def write_png(scene: trimesh.Scene, path, title: str = "", size_px: int = 900) -> None:
-    """A three-quarter view of ``scene`` with a legend of its module types, as
-    a PNG (matplotlib, so no display or GL is needed). Faces are shaded by
-    their angle to a light from the viewer's upper left."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+def draw(ax, scene: trimesh.Scene, title: str = "", legend: bool = True) -> None:
+    """Draw ``scene`` on a matplotlib 3-D axis ``ax`` in a three-quarter view,
+    with a legend of its module types. Faces are shaded by their angle to a
+    light from the viewer's upper left."""
     from matplotlib.patches import Patch
     from mpl_toolkits.mplot3d.art3d import Poly3DCollection
 
     light = np.array([-0.4, -0.6, 0.7])
     light /= np.linalg.norm(light)
-    fig = plt.figure(figsize=(size_px / 150, size_px / 150), dpi=150)
-    ax = fig.add_subplot(projection="3d")
     present, triangles, colours = set(), [], []
     for name, mesh in scene.geometry.items():
         shade = 0.55 + 0.45 * np.clip(mesh.face_normals @ light, 0.0, 1.0)
@@ -103,18 +97,34 @@ def write_png(scene: trimesh.Scene, path, title: str = "", size_px: int = 900) -
     ax.set_box_aspect((1, 1, 1))
     ax.view_init(elev=25, azim=-55)
     ax.set_axis_off()
-    handles = [Patch(color=mjcf.RGBA[k][:3], label=t) for k, t in enumerate(G.MODULE_TYPES) if t in present]
-    if any(n.startswith("nozzle_") for n in scene.geometry):
-        handles.append(Patch(color=NOZZLE_RGBA[:3], label="nozzle"))
-    ax.legend(handles=handles, loc="upper left", frameon=False, fontsize=8)
+    if legend:
+        handles = [Patch(color=mjcf.RGBA[k][:3], label=t) for k, t in enumerate(G.MODULE_TYPES) if t in present]
+        if any(n.startswith("nozzle_") for n in scene.geometry):
+            handles.append(Patch(color=NOZZLE_RGBA[:3], label="nozzle"))
+        ax.legend(handles=handles, loc="upper left", frameon=False, fontsize=8)
     if title:
         ax.set_title(title, fontsize=10)
-    fig.subplots_adjust(0, 0, 1, 0.95)
 
-    def save(tmp):
-        fig.savefig(tmp, format="png")
+
+def save_figure(fig, path) -> None:
+    """Write a matplotlib figure as a PNG, atomically, and close it."""
+    import matplotlib.pyplot as plt
 
     try:
-        atomic_write(Path(path), save)
+        atomic_write(Path(path), lambda tmp: fig.savefig(tmp, format="png"))
     finally:
         plt.close(fig)
+
+
+def write_png(scene: trimesh.Scene, path, title: str = "", size_px: int = 900) -> None:
+    """A three-quarter view of ``scene`` with a legend of its module types, as
+    a PNG (matplotlib, so no display or GL is needed)."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig = plt.figure(figsize=(size_px / 150, size_px / 150), dpi=150)
+    draw(fig.add_subplot(projection="3d"), scene, title)
+    fig.subplots_adjust(0, 0, 1, 0.95)
+    save_figure(fig, path)

@@ -28,6 +28,7 @@ import numpy as np
 
 from spacemod_mjx import genome_json
 from spacemod_mjx.config import GenomeConfig, MorphologyConfig, PhysicsConfig, PPOConfig, TaskConfig
+from spacemod_mjx.io import staging_dir
 
 FORMAT = "spacemod-policy/5"
 """/5: TaskConfig.plan replaces observe_plan, and MEEnv observes the cheapest
@@ -64,7 +65,7 @@ def save_member(path, genome, env_name: str, configs: dict, params, normalizer,
     """Write one member's checkpoint directory ``path`` atomically (replacing an old one)."""
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = Path(tempfile.mkdtemp(prefix=f".{path.name}.", dir=path.parent))
+    tmp = staging_dir(path.parent, path.name)
     try:
         blob = flax.serialization.to_bytes(jax.device_get(
             {"policy": params.policy, "value": params.value, "normalizer": normalizer}))

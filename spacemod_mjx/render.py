@@ -34,11 +34,15 @@ class Track:
     q: [T, 4] body attitude relative to the local frame; rel: [T, 3] m evader
     minus pursuer, local frame; throttle: [T, M] per slot during the burn;
     time, distance, fuel: [T] s, m, kg; success: bool, the episode's outcome;
-    tank: kg of propellant the body carries.
+    tank: kg of propellant the body carries; pursuer, evader: [T, 3] m,
+    positions relative to the free-flying reference point, in its local frame
+    (radial, along-track, orbit normal).
     """
 
     q: np.ndarray
     rel: np.ndarray
+    pursuer: np.ndarray
+    evader: np.ndarray
     throttle: np.ndarray
     time: np.ndarray
     distance: np.ndarray
@@ -60,18 +64,19 @@ def track(env, control, key) -> Track:
         s2 = env.step(s, action)
         sim2 = s2.pipeline_state
         t2 = sim2.steps.astype(jnp.float32) * phys.control_interval
-        q = attitude.quat_mul(attitude.mat_to_quat(orbit.lvlh(sim2.ref, t2)), sim2.q)
+        local = orbit.lvlh(sim2.ref, t2)
+        q = attitude.quat_mul(attitude.mat_to_quat(local), sim2.q)
         rel = -physics.local_relative_state(sim2, phys)[0]
-        row = (q, rel, u, t2, s2.metrics["distance"], s2.metrics["fuel_used"],
-               s2.metrics["success"], s2.done)
+        row = (q, rel, local @ sim2.pursuer.rho, local @ sim2.evader.rho, u, t2, s2.metrics["distance"],
+               s2.metrics["fuel_used"], s2.metrics["success"], s2.done)
         return s2, row
 
     s0 = env.reset(key)
     _, rows = jax.jit(lambda s: jax.lax.scan(one, s, None, length=env.task.episode_steps))(s0)
-    q, rel, u, t, dist, fuel, success, done = (np.asarray(x) for x in rows)
+    q, rel, p, e, u, t, dist, fuel, success, done = (np.asarray(x) for x in rows)
     end = int(np.argmax(done > 0)) + 1 if (done > 0).any() else len(done)
-    return Track(q=q[:end], rel=rel[:end], throttle=u[:end], time=t[:end], distance=dist[:end],
-                 fuel=fuel[:end], success=bool(success[:end].max() > 0),
+    return Track(q=q[:end], rel=rel[:end], pursuer=p[:end], evader=e[:end], throttle=u[:end], time=t[:end],
+                 distance=dist[:end], fuel=fuel[:end], success=bool(success[:end].max() > 0),
                  tank=float(env.body.impulse_budget) / (phys.specific_impulse * orbit.G0))
 
 

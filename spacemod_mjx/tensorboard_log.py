@@ -23,6 +23,8 @@ from pathlib import Path
 
 import numpy as np
 
+from spacemod_mjx.io import staging_dir
+
 
 def _mean(values):
     v = np.array([x for x in values if x is not None], np.float64)
@@ -36,7 +38,7 @@ def write(run: Path, records: list[dict], population_history: list[tuple[int, np
 
     run = Path(run)
     dest = run / "tensorboard"
-    tmp = Path(tempfile.mkdtemp(prefix=".tensorboard.", dir=run))
+    tmp = staging_dir(run, "tensorboard")
     writer = SummaryWriter(logdir=str(tmp), flush_secs=3600)
     try:
         for g, f in population_history:
