@@ -145,8 +145,8 @@ def train_throughput(bodies: list, env_name: str, cfg: PPOConfig, seed: int = 0,
             "failed": int(np.asarray(r.failed).sum())}
 
 
-def generation_seconds(preset: str, seed: int = 0, log=None) -> dict:
-    """One generation of ``preset``: its G children trained and scored.
+def generation_seconds(preset: str, env_name: str, seed: int = 0, log=None) -> dict:
+    """One generation of ``preset`` on ``env_name``: its G children trained and scored.
 
     A run compiles its trainer once (``ppo.cached_population``), so after
     :func:`train_throughput` at the same P and PPO settings this is what every
@@ -154,7 +154,7 @@ def generation_seconds(preset: str, seed: int = 0, log=None) -> dict:
     """
     from spacemod_mjx import ppo
 
-    cfg = evolve.preset(preset, seed=seed)
+    cfg = evolve.preset(preset, seed=seed, env=env_name)
     kids = random_genome_list(jax.random.PRNGKey(seed + 7), cfg.children, cfg.genome)
     evaluate = evolve.ppo_evaluator(cfg, log=log or (lambda _: None))
     built = ppo.compiled_programs()
@@ -201,7 +201,7 @@ def suite(scale: BenchScale, seed: int = 0, brax: bool = True, env_name: str = "
     log(f"  {out['train_steps_per_s']:,.0f} env steps/s with learning, {t['seconds']:.1f} s in all")
 
     log(f"one generation of the {scale.generation_preset!r} preset")
-    g = generation_seconds(scale.generation_preset, seed)
+    g = generation_seconds(scale.generation_preset, env_name, seed)
     out["generation"] = g
     out["generation_seconds"] = g["seconds"]
     log(f"  {g['seconds']:.1f} s{' (compilation included)' if g['compiled'] else ''}; "

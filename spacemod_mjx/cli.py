@@ -12,7 +12,6 @@ import contextlib
 import dataclasses
 import io
 import json
-import os
 import re
 import sys
 from pathlib import Path
@@ -21,9 +20,13 @@ from typing import Annotated, Literal
 import numpy as np
 import tyro
 
-from spacemod_mjx.config import GenomeConfig, MorphologyConfig, PhysicsConfig, PPOConfig, TaskConfig
+from spacemod_mjx.config import (PRESETS, EvolveConfig, GenomeConfig, MorphologyConfig, PhysicsConfig, PPOConfig,
+                                 TaskConfig)
+from spacemod_mjx.config import preset as named_preset
 
+FAILED = 1
 USER_ERROR = 2
+INTERRUPTED = 130
 MAX_SIMULATED_TIME = 32_768.0   # s; see orbit.phase
 
 
@@ -60,6 +63,18 @@ def _load_genome(path: Path, cfg: GenomeConfig):
         raise UserError(str(e)) from None
 
 
+def _cannot_write(folder: Path) -> str | None:
+    """Why no file can be created in ``folder``, or None. Tried, not guessed
+    from permission bits, which say nothing of read-only mounts or of root."""
+    import tempfile
+
+    try:
+        with tempfile.TemporaryFile(dir=folder):
+            return None
+    except OSError as e:
+        return e.strerror or type(e).__name__
+
+
 def _check_output(path: Path) -> None:
     """Fail before any work if the output file cannot be written."""
     parent = path.resolve().parent
@@ -67,8 +82,22 @@ def _check_output(path: Path) -> None:
         raise UserError(f"{path}: folder {parent} does not exist")
     if path.is_dir():
         raise UserError(f"{path}: is a directory")
-    if not os.access(parent, os.W_OK):
-        raise UserError(f"{path}: folder {parent} is not writable")
+    why = _cannot_write(parent)
+    if why:
+        raise UserError(f"{path}: folder {parent} is not writable ({why})")
+
+
+def _make_output_dir(path: Path) -> None:
+    """Create the output folder now, so that a bad --out fails before any work."""
+    if path.exists() and not path.is_dir():
+        raise UserError(f"{path}: exists and is not a directory")
+    try:
+        path.mkdir(parents=True, exist_ok=True)
+    except OSError as e:
+        raise UserError(f"{path}: cannot create it ({e.strerror or type(e).__name__})") from None
+    why = _cannot_write(path)
+    if why:
+        raise UserError(f"{path}: cannot write there ({why})")
 
 
 def _trained_policy(path: Path, g, what) -> tuple[dict, object]:
@@ -173,20 +202,21 @@ class Simulate:
 
 @dataclasses.dataclass(frozen=True)
 class Evolve:
-    """Evolve bodies with the outer loop and train each with population PPO."""
+    """Evolve bodies with the outer loop and train each with population PPO.
+
+    Every flag below --preset starts at the preset's value (``--preset paper
+    --help`` shows them), so ``--preset quick --generations 10 --ppo.total-steps
+    200000`` changes only those two.
+    """
 
     preset: Literal["smoke", "quick", "paper"] = "smoke"
-    """smoke: minutes on a laptop CPU; quick: ~30 min on a CPU; paper: the paper's scale (GPU)."""
-    env: Literal["feenv", "meenv"] = "feenv"
-    algo: Literal["ega", "ga", "random", "nsga2"] = "ega"
-    """ega (the paper's), ga (GA+PPO), random (Random+PPO) or nsga2."""
-    seed: int = 0
+    """smoke: minutes on a laptop CPU; quick: ~45 min on a CPU; paper: the paper's scale (GPU)."""
     out: Path = Path("runs/smoke")
     """Run directory (must not exist yet, or be empty)."""
     resume: Path | None = None
-    """Continue the killed run in this directory, with the configuration it was started with."""
-    dedupe: bool = False
-    """Reuse the scores of designs already seen (same canonical hash)."""
+    """Continue the killed run in this directory, with the configuration it was
+    started with (no other flag may be given)."""
+    config: Annotated[EvolveConfig, tyro.conf.arg(name="")] = named_preset("smoke")
 
     def run(self) -> int:
         from spacemod_mjx import evolve
@@ -195,13 +225,10 @@ class Evolve:
             if self.resume is not None:
                 cfg, out = evolve.load_config(self.resume), self.resume
             else:
-                cfg = evolve.preset(self.preset, env=self.env, algo=self.algo, seed=self.seed, dedupe=self.dedupe)
-                out = self.out
-                if out.exists() and any(out.iterdir()):
+                cfg, out = self.config, self.out
+                if out.is_dir() and any(out.iterdir()):
                     raise UserError(f"{out}: already exists and is not empty; pass --resume {out} to continue it")
-                parent = out.resolve().parent
-                if not os.access(parent if parent.exists() else Path.cwd(), os.W_OK):
-                    raise UserError(f"{out}: cannot write there")
+                _make_output_dir(out)
             state = evolve.run(cfg, out, evolve.ppo_evaluator(cfg), resume=self.resume is not None)
         except evolve.RunError as e:
             raise UserError(str(e)) from None
@@ -209,6 +236,24 @@ class Evolve:
         print(f"done: best fitness {state.scores.fitness[best]:.1f} (id {int(state.ids[best])}); "
               f"{out}/best/genome.json and {out}/best/robot.xml")
         return 0
+
+
+def _evolve_defaults(args: list[str]) -> Evolve:
+    """Evolve's defaults for these flags: the named preset's config, so that
+    every other flag overrides the preset rather than a global default."""
+    name = "smoke"
+    for i, a in enumerate(args):
+        if a == "--preset" and i + 1 < len(args):
+            name = args[i + 1]
+        elif a.startswith("--preset="):
+            name = a.split("=", 1)[1]
+    if name not in PRESETS:
+        raise UserError(f"--preset {name!r}: expected one of {', '.join(PRESETS)}")
+    if "--resume" in args or any(a.startswith("--resume=") for a in args):
+        extra = [a for a in args if a.startswith("--") and a.split("=")[0] not in ("--resume", "--help", "-h")]
+        if extra:
+            raise UserError(f"--resume takes the run's own configuration; drop {extra[0].split('=')[0]}")
+    return Evolve(preset=name, out=Path("runs") / name, config=named_preset(name))
 
 
 @dataclasses.dataclass(frozen=True)
@@ -238,12 +283,8 @@ class Train:
             raise UserError("give at least one genome file")
         if self.steps < 1:
             raise UserError(f"--steps must be at least 1, got {self.steps}")
-        if self.out.exists() and not self.out.is_dir():
-            raise UserError(f"{self.out}: exists and is not a directory")
-        parent = self.out.resolve().parent
-        if not parent.is_dir() or not os.access(parent, os.W_OK):
-            raise UserError(f"{self.out}: folder {parent} does not exist or is not writable")
         gs = [_load_genome(f, self.genome) for f in self.files]
+        _make_output_dir(self.out)
         cfg = dataclasses.replace(self.ppo, total_steps=self.steps)
         res = ppo.train(self.seed, gs, self.env, cfg, self.task, self.physics, self.morphology, shard=True)
         configs = {"ppo": cfg, "task": self.task, "physics": self.physics, "morphology": self.morphology,
@@ -457,20 +498,44 @@ def parse(args: list[str]):
     captured = io.StringIO()
     try:
         with contextlib.redirect_stderr(captured):
+            if args[:1] == ["evolve"]:
+                return tyro.cli(Evolve, args=args[1:], default=_evolve_defaults(args[1:]), prog="spacemod evolve")
             return tyro.extras.subcommand_cli_from_dict(COMMANDS, prog="spacemod", args=args)
     except SystemExit as e:
         if e.code in (0, None):
             raise
         raise UserError(f"{_one_line(captured.getvalue())} (see spacemod --help)") from None
+    except ValueError as e:    # a config's own check, where tyro lets it through
+        raise UserError(str(e)) from None
 
 
 def main(argv: list[str] | None = None) -> int:
+    """Exit codes: 0 done, 1 the machine failed the job (a disk full, a folder
+    gone), 2 bad input, 130 interrupted (README, "Exit codes")."""
     args = sys.argv[1:] if argv is None else argv
     try:
         return parse(args).run()
     except UserError as e:
         print(f"spacemod: error: {e}", file=sys.stderr)
         return USER_ERROR
+    except KeyboardInterrupt:
+        print(f"spacemod: interrupted{_resume_hint(args)}", file=sys.stderr)
+        return INTERRUPTED
+    except OSError as e:
+        # Every result is written atomically, so what is on disk is whole.
+        where = f"{e.filename}: " if e.filename else ""
+        print(f"spacemod: error: {where}{e.strerror or e}{_resume_hint(args)}", file=sys.stderr)
+        return FAILED
+
+
+def _resume_hint(args: list[str]) -> str:
+    """'; resume with ...' for an evolution, whose run directory is whole."""
+    if args[:1] != ["evolve"]:
+        return ""
+    for flag in ("--resume", "--out"):
+        if flag in args and args.index(flag) + 1 < len(args):
+            return f"; continue with: spacemod evolve --resume {args[args.index(flag) + 1]}"
+    return ""
 
 
 if __name__ == "__main__":

@@ -8,6 +8,7 @@ one list of options, not two.
 from __future__ import annotations
 
 import dataclasses
+from typing import Literal
 
 
 @dataclasses.dataclass(frozen=True)
@@ -447,3 +448,72 @@ class FitnessConfig:
 
     w_reward: float = 1.0
     """w4: F, the mean return of the last 100 training episodes."""
+
+
+ALGORITHMS = ("ega", "ga", "random", "nsga2")
+"""Outer loops: the paper's elite GA, GA+PPO, Random+PPO (section 4.3) and NSGA-II."""
+
+
+@dataclasses.dataclass(frozen=True)
+class EvolveConfig:
+    """The outer loop (paper Table 2) and what it trains with."""
+
+    algo: Literal["ega", "ga", "random", "nsga2"] = "ega"
+    """ega (the paper's), ga (GA+PPO), random (Random+PPO) or nsga2."""
+    env: Literal["feenv", "meenv"] = "meenv"
+    population: int = 16
+    """P in Table 2."""
+    children: int = 16
+    """G, tournament groups per generation in Table 2: children per generation."""
+    generations: int = 50
+    n_init: int = 8
+    """Modules per initial random genome. Not in the paper; 8 is mid-way
+    between the smallest valid bodies and the 16-slot bound."""
+    group: int = 4
+    """Members per tournament (paper section 3)."""
+    seed: int = 0
+    dedupe: bool = False
+    """Reuse the scores of a design seen before (same canonical hash) instead of
+    retraining it. Off in the paper preset for fidelity: the paper retrains
+    duplicates, whose F then varies with the training seed."""
+    genome: GenomeConfig = GenomeConfig()
+    operators: OperatorConfig = OperatorConfig()
+    morphology: MorphologyConfig = MorphologyConfig()
+    physics: PhysicsConfig = PhysicsConfig()
+    task: TaskConfig = TaskConfig()
+    fitness: FitnessConfig = FitnessConfig()
+    ppo: PPOConfig = PPOConfig()
+
+    def __post_init__(self):
+        if self.algo not in ALGORITHMS:
+            raise ValueError(f"algo must be one of {', '.join(ALGORITHMS)}, got {self.algo!r}")
+        if self.env not in ("feenv", "meenv"):
+            raise ValueError(f"env must be feenv or meenv, got {self.env!r}")
+        if self.population < self.group:
+            raise ValueError(f"population ({self.population}) must be at least the tournament group ({self.group})")
+        if self.children < 1 or self.generations < 0:
+            raise ValueError("children must be >= 1 and generations >= 0")
+        if not 2 <= self.n_init <= self.genome.max_modules:
+            raise ValueError(f"n_init must be in 2..{self.genome.max_modules}, got {self.n_init}")
+
+
+PRESETS = {
+    "smoke": dict(env="feenv", population=4, children=4, generations=3, n_init=6,
+                  ppo=PPOConfig(total_steps=2_048, num_envs=16, unroll_length=16, num_minibatches=2,
+                                num_epochs=2, updates_per_chunk=4)),
+    # Fewer bodies, each trained long enough to learn: at 41k steps no
+    # body learned and the morphology terms alone ranked them.
+    "quick": dict(env="feenv", population=6, children=4, generations=5, n_init=8,
+                  ppo=PPOConfig(total_steps=122_880, num_envs=32, unroll_length=32, num_minibatches=4,
+                                updates_per_chunk=10)),
+    "paper": dict(population=16, children=16, generations=50, n_init=8, ppo=PPOConfig()),
+}
+"""Named scales of :func:`preset` (keyword arguments of EvolveConfig)."""
+
+
+def preset(name: str, **overrides) -> EvolveConfig:
+    """Named scales. smoke: a few minutes on a 2-core CPU, 3 generations.
+    quick: a meaningful CPU run (~30 min). paper: Table 2 (50 x 16 x 800k; GPU)."""
+    if name not in PRESETS:
+        raise ValueError(f"unknown preset {name!r} (expected one of {', '.join(PRESETS)})")
+    return EvolveConfig(**{**PRESETS[name], **overrides})

@@ -2,7 +2,9 @@
 
 RUN/
   config.json          the resolved configuration and versions
-  generations.jsonl    one record per evaluated individual
+  generations.jsonl    one record per evaluated individual (the same bytes for the
+                       same seed, config and device: nothing in it is a wall time)
+  timings.jsonl        wall time and env steps/s of each generation's inner loop
   checkpoints/         gen_NNNN.npz, one per generation, written atomically
   best/                genome.json, robot.xml and policy/ of the best individual so far
   policies/<id>/       every trained policy (spacemod eval / simulate --policy read
@@ -37,76 +39,16 @@ import numpy as np
 from spacemod_mjx import __version__, canonical, fitness, morphology, outer_loop, tensorboard_log
 from spacemod_mjx import genome as G
 from spacemod_mjx import genome_json
-from spacemod_mjx.config import (FitnessConfig, GenomeConfig, MorphologyConfig, OperatorConfig,
-                                 PhysicsConfig, PPOConfig, TaskConfig)
+from spacemod_mjx.config import EvolveConfig, GenomeConfig, MorphologyConfig, preset  # noqa: F401 (re-exported)
 from spacemod_mjx.io import atomic_write, atomic_write_text
 
-RUN_FORMAT = "spacemod-run/5"  # /5: TaskConfig.plan, and MEEnv observes the cheapest CW plan
+RUN_FORMAT = "spacemod-run/6"  # /6: timings.jsonl holds the wall times, no longer the records
+READABLE_FORMATS = (RUN_FORMAT, "spacemod-run/5")
+"""Run formats whose results this version reads (spacemod report): /5 records only have one key more."""
 
 
 class RunError(ValueError):
     """A run directory that cannot be used as asked. One line."""
-
-
-@dataclasses.dataclass(frozen=True)
-class EvolveConfig:
-    """The outer loop (paper Table 2) and what it trains with."""
-
-    algo: str = "ega"
-    env: str = "meenv"
-    population: int = 16
-    """P in Table 2."""
-    children: int = 16
-    """G, tournament groups per generation in Table 2: children per generation."""
-    generations: int = 50
-    n_init: int = 8
-    """Modules per initial random genome. Not in the paper; 8 is mid-way
-    between the smallest valid bodies and the 16-slot bound."""
-    group: int = 4
-    """Members per tournament (paper section 3)."""
-    seed: int = 0
-    dedupe: bool = False
-    """Reuse the scores of a design seen before (same canonical hash) instead of
-    retraining it. Off in the paper preset for fidelity: the paper retrains
-    duplicates, whose F then varies with the training seed."""
-    genome: GenomeConfig = GenomeConfig()
-    operators: OperatorConfig = OperatorConfig()
-    morphology: MorphologyConfig = MorphologyConfig()
-    physics: PhysicsConfig = PhysicsConfig()
-    task: TaskConfig = TaskConfig()
-    fitness: FitnessConfig = FitnessConfig()
-    ppo: PPOConfig = PPOConfig()
-
-    def __post_init__(self):
-        if self.algo not in outer_loop.ALGORITHMS:
-            raise ValueError(f"algo must be one of {', '.join(outer_loop.ALGORITHMS)}, got {self.algo!r}")
-        if self.env not in ("feenv", "meenv"):
-            raise ValueError(f"env must be feenv or meenv, got {self.env!r}")
-        if self.population < self.group:
-            raise ValueError(f"population ({self.population}) must be at least the tournament group ({self.group})")
-        if self.children < 1 or self.generations < 0:
-            raise ValueError("children must be >= 1 and generations >= 0")
-        if not 2 <= self.n_init <= self.genome.max_modules:
-            raise ValueError(f"n_init must be in 2..{self.genome.max_modules}, got {self.n_init}")
-
-
-def preset(name: str, **overrides) -> EvolveConfig:
-    """Named scales. smoke: a few minutes on a 2-core CPU, 3 generations.
-    quick: a meaningful CPU run (~30 min). paper: Table 2 (50 x 16 x 800k; GPU)."""
-    presets = {
-        "smoke": dict(population=4, children=4, generations=3, n_init=6,
-                      ppo=PPOConfig(total_steps=2_048, num_envs=16, unroll_length=16, num_minibatches=2,
-                                    num_epochs=2, updates_per_chunk=4)),
-        # Fewer bodies, each trained long enough to learn: at 41k steps no
-        # body learned and the morphology terms alone ranked them.
-        "quick": dict(population=6, children=4, generations=5, n_init=8,
-                      ppo=PPOConfig(total_steps=122_880, num_envs=32, unroll_length=32, num_minibatches=4,
-                                    updates_per_chunk=10)),
-        "paper": dict(population=16, children=16, generations=50, n_init=8, ppo=PPOConfig()),
-    }
-    if name not in presets:
-        raise ValueError(f"unknown preset {name!r} (expected one of {', '.join(presets)})")
-    return EvolveConfig(**{**presets[name], **overrides})
 
 
 def config_from_dict(d: dict) -> EvolveConfig:
@@ -126,8 +68,8 @@ def config_from_dict(d: dict) -> EvolveConfig:
     return build(EvolveConfig, d)
 
 
-def _saved_config(run: Path) -> dict:
-    """RUN/config.json, checked to be of this format, or RunError."""
+def _saved_config(run: Path, formats: tuple[str, ...] = (RUN_FORMAT,)) -> dict:
+    """RUN/config.json, checked to be of one of ``formats``, or RunError."""
     path = Path(run) / "config.json"
     if not path.exists():
         raise RunError(f"{run}: not a run directory (no config.json)")
@@ -135,16 +77,17 @@ def _saved_config(run: Path) -> dict:
         saved = json.loads(path.read_text())
     except json.JSONDecodeError:
         raise RunError(f"{path}: corrupted (not JSON)") from None
-    if not isinstance(saved, dict) or saved.get("format") != RUN_FORMAT:
+    if not isinstance(saved, dict) or saved.get("format") not in formats:
         found = saved.get("format") if isinstance(saved, dict) else None
         raise RunError(f"{run}: made by another version of spacemod (format {found!r}, expected {RUN_FORMAT!r})")
     return saved
 
 
-def load_config(run: Path) -> EvolveConfig:
-    """The configuration a run directory was made with, or RunError."""
+def load_config(run: Path, formats: tuple[str, ...] = (RUN_FORMAT,)) -> EvolveConfig:
+    """The configuration a run directory was made with, or RunError. Resuming
+    needs this version's format; reading the results, ``formats`` may add older ones."""
     path = Path(run) / "config.json"
-    saved = _saved_config(run)
+    saved = _saved_config(run, formats)
     try:
         return config_from_dict(saved["config"])
     except (KeyError, TypeError, ValueError) as e:
@@ -205,6 +148,7 @@ class State:
     population: G.Genome            # numpy leaves [P, M]
     scores: outer_loop.Scores       # numpy leaves
     records: list
+    timings: list = dataclasses.field(default_factory=list)   # one row per generation
 
 
 def _stack(genomes: Sequence[G.Genome]) -> G.Genome:
@@ -230,7 +174,7 @@ def _score(genomes: Sequence[G.Genome], ev: Evaluation, cfg: EvolveConfig):
     return outer_loop.Scores(np.asarray(ma), np.asarray(obj)), m
 
 
-_NUMBERS = ("F", "success_rate", "fuel_used", "train_seconds")
+_NUMBERS = ("F", "success_rate", "fuel_used")
 
 
 def _evaluate(genomes, ids, seed: int, evaluator: Evaluator, cfg: EvolveConfig, cache: dict,
@@ -251,7 +195,10 @@ def _evaluate(genomes, ids, seed: int, evaluator: Evaluator, cfg: EvolveConfig, 
         for j, i in enumerate(todo):
             cache[keys[i]] = tuple(float(getattr(fresh, name)[j]) for name in _NUMBERS)
     rows = np.array([cache[k] for k in keys], dtype=np.float64).reshape(len(keys), -1)
-    return Evaluation(*(rows[:, c] for c in range(rows.shape[1])))
+    seconds = np.zeros(len(keys))
+    if todo:
+        seconds[todo] = fresh.train_seconds
+    return Evaluation(*(rows[:, c] for c in range(rows.shape[1])), train_seconds=seconds)
 
 
 def _cache_from(records: list[dict]) -> dict:
@@ -260,7 +207,7 @@ def _cache_from(records: list[dict]) -> dict:
     nan = lambda x: np.nan if x is None else x
     for r in records:
         key = canonical.canonical_hash(genome_json.from_json(r["genome"]))
-        cache.setdefault(key, (nan(r["F"]), nan(r["success_rate"]), nan(r["fuel_used"]), r["train_seconds"]))
+        cache.setdefault(key, (nan(r["F"]), nan(r["success_rate"]), nan(r["fuel_used"])))
     return cache
 
 
@@ -290,7 +237,6 @@ def _records(generation, ids, parents, genomes, scores, metrics, ev: Evaluation)
             "F": float(ev.F[i]) if np.isfinite(ev.F[i]) else None,
             "success_rate": float(ev.success_rate[i]) if np.isfinite(ev.success_rate[i]) else None,
             "fuel_used": float(ev.fuel_used[i]) if np.isfinite(ev.fuel_used[i]) else None,
-            "train_seconds": float(ev.train_seconds[i]),
         })
     return out
 
@@ -316,6 +262,24 @@ def _write_checkpoint(run: Path, state: State, cfg: EvolveConfig) -> None:
                   config=np.frombuffer(json.dumps(resolved_config(cfg), sort_keys=True).encode(), np.uint8))
     path = run / "checkpoints" / f"gen_{state.generation:04d}.npz"
     atomic_write(path, lambda tmp: np.savez(open(tmp, "wb"), **arrays))
+
+
+def _timing(generation: int, ev: Evaluation, steps_per_body: int) -> dict:
+    """Wall time of a generation's inner loop: kept apart from the records,
+    which must not depend on how fast the machine was."""
+    trained = int(np.count_nonzero(ev.train_seconds)) if np.any(ev.train_seconds) else len(ev.F)
+    seconds = float(np.sum(ev.train_seconds))
+    return {"generation": generation, "individuals": len(ev.F), "train_seconds": seconds,
+            "env_steps_per_s": trained * steps_per_body / seconds if seconds > 0 else None}
+
+
+def read_timings(run: Path) -> list[dict]:
+    """RUN/timings.jsonl ([] if absent or unreadable: it is informative only)."""
+    path = Path(run) / "timings.jsonl"
+    try:
+        return [json.loads(line) for line in path.read_text().splitlines()]
+    except (OSError, json.JSONDecodeError):
+        return []
 
 
 def _read_checkpoint(path: Path, records: list[dict]) -> State:
@@ -345,7 +309,9 @@ def _load_latest(run: Path, warn: Callable[[str], None]) -> State | None:
     records = read_records(run)
     for ckpt in sorted((run / "checkpoints").glob("gen_*.npz"), reverse=True):
         try:
-            return _read_checkpoint(ckpt, records)
+            state = _read_checkpoint(ckpt, records)
+            state.timings = [t for t in read_timings(run) if t.get("generation", 1 << 30) <= state.generation]
+            return state
         except (OSError, KeyError, ValueError, zipfile.BadZipFile, EOFError) as e:
             warn(f"warning: checkpoint {ckpt.name} is unreadable ({type(e).__name__}); using the previous one")
     return None
@@ -504,10 +470,12 @@ def run(cfg: EvolveConfig, out, evaluator: Evaluator, resume: bool = False,
         scores, metrics = _score(genomes, ev, cfg)
         _log_individuals(log, 0, ids, scores, ev)
         records = _records(0, ids, np.full((cfg.population, 2), -1), genomes, scores, metrics, ev)
-        state = State(0, cfg.population, ids, _stack(genomes), scores, records)
-        _commit(out, state, cfg, log, started)
+        state = State(0, cfg.population, ids, _stack(genomes), scores, records,
+                      [_timing(0, ev, cfg.ppo.num_updates * cfg.ppo.steps_per_update)])
+        _commit(out, state, cfg, log, started, 0)
 
     propose, replace = _propose_fn(cfg), _replace_fn(cfg)
+    first = state.generation + 1          # the first generation this call runs (for the ETA)
     while state.generation < cfg.generations:
         g = state.generation + 1
         key = generation_key(cfg.seed, g)
@@ -530,30 +498,34 @@ def run(cfg: EvolveConfig, out, evaluator: Evaluator, resume: bool = False,
             generation=g, next_id=state.next_id + cfg.children, ids=pool_ids[np.asarray(kept)],
             population=jax.tree_util.tree_map(np.asarray, new_pop),
             scores=jax.tree_util.tree_map(np.asarray, new_scores),
-            records=state.records + _records(g, kid_ids, parent_ids, kid_genomes, kid_scores, metrics, ev))
-        _commit(out, state, cfg, log, started)
+            records=state.records + _records(g, kid_ids, parent_ids, kid_genomes, kid_scores, metrics, ev),
+            timings=state.timings + [_timing(g, ev, cfg.ppo.num_updates * cfg.ppo.steps_per_update)])
+        _commit(out, state, cfg, log, started, first)
     return state
 
 
 def _log_individuals(log, generation: int, ids, scores, ev: Evaluation) -> None:
     fmt = lambda x: "nan" if not np.isfinite(x) else f"{x:.2f}"
     for i, ident in enumerate(ids):
-        log(f"  generation {generation} individual {int(ident)}: fitness {fmt(scores.fitness[i])}  "
+        fit = "-inf (failed: training went NaN)" if np.isnan(ev.F[i]) else fmt(scores.fitness[i])
+        log(f"  generation {generation} individual {int(ident)}: fitness {fit}  "
             f"F {fmt(ev.F[i])}  success {fmt(ev.success_rate[i])}  fuel {fmt(ev.fuel_used[i])} kg")
 
 
-def _commit(out: Path, state: State, cfg: EvolveConfig, log, started: float) -> None:
-    """Records first, then the checkpoint: see the module docstring."""
+def _commit(out: Path, state: State, cfg: EvolveConfig, log, started: float, first: int) -> None:
+    """Records first, then the checkpoint: see the module docstring. ``first``:
+    the first generation run since ``started`` (a resumed run starts late)."""
     _write_records(out, state.records)
+    atomic_write_text(out / "timings.jsonl", "".join(json.dumps(t, sort_keys=True) + "\n" for t in state.timings))
     _write_checkpoint(out, state, cfg)
     _write_best(out, state, cfg)
     history = _population_history(state.records, cfg)
     plot_fitness(out, state.records, history)
-    tensorboard_log.write(out, state.records, history)
+    tensorboard_log.write(out, state.records, history, state.timings)
     f = state.scores.fitness[np.isfinite(state.scores.fitness)]
     elapsed = time.perf_counter() - started
-    done = state.generation + 1
-    eta = elapsed / done * (cfg.generations + 1 - done) if done else 0.0
+    done = state.generation + 1 - first
+    eta = elapsed / done * (cfg.generations - state.generation) if done > 0 else 0.0
     log(f"generation {state.generation}/{cfg.generations}  evaluated {len(state.records)}  "
         f"best {f.max() if f.size else float('nan'):.1f}  mean {f.mean() if f.size else float('nan'):.1f}  "
         f"elapsed {elapsed:.0f} s  left ~{eta:.0f} s")

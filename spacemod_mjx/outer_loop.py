@@ -26,9 +26,8 @@ from flax import struct
 
 from spacemod_mjx import genome as G
 from spacemod_mjx import operators, selection
-from spacemod_mjx.config import GenomeConfig, OperatorConfig
+from spacemod_mjx.config import ALGORITHMS, GenomeConfig, OperatorConfig
 
-ALGORITHMS = ("ega", "ga", "random", "nsga2")
 NO_PARENT = -1
 
 

@@ -69,7 +69,7 @@ class Run:
 def load(path) -> Run:
     """Read a run directory (evolve.RunError with one line if it is not one)."""
     path = Path(path)
-    cfg = evolve.load_config(path)
+    cfg = evolve.load_config(path, evolve.READABLE_FORMATS)
     records = evolve.read_records(path)
     if not records:
         raise evolve.RunError(f"{path}: no individual has been evaluated yet (generations.jsonl is empty)")

@@ -10,8 +10,9 @@ Scalars, with the generation as the step:
 
 - ``fitness/best``, ``fitness/mean``: over the population after selection
   (the curves of plots/fitness.png);
-- ``children/F_mean``, ``children/success_rate_mean``, ``children/fuel_used_mean``,
-  ``children/train_seconds``: over the individuals evaluated in that generation;
+- ``children/F_mean``, ``children/success_rate_mean``, ``children/fuel_used_mean``:
+  over the individuals evaluated in that generation;
+- ``children/train_seconds``: the wall time of that generation's inner loop (timings.jsonl);
 - ``children/failed``: how many of them failed (NaN).
 """
 
@@ -32,7 +33,8 @@ def _mean(values):
     return float(v.mean()) if v.size else None
 
 
-def write(run: Path, records: list[dict], population_history: list[tuple[int, np.ndarray]]) -> Path:
+def write(run: Path, records: list[dict], population_history: list[tuple[int, np.ndarray]],
+          timings: list[dict] = ()) -> Path:
     """Rewrite ``run``/tensorboard from the records; returns that folder."""
     from tensorboardX import SummaryWriter
 
@@ -54,8 +56,9 @@ def write(run: Path, records: list[dict], population_history: list[tuple[int, np
                 m = _mean(r[name] for r in rs)
                 if m is not None:
                     writer.add_scalar(f"children/{name}_mean", m, g)
-            writer.add_scalar("children/train_seconds", float(sum(r["train_seconds"] for r in rs)), g)
             writer.add_scalar("children/failed", float(sum(r["F"] is None for r in rs)), g)
+        for t in timings:
+            writer.add_scalar("children/train_seconds", float(t["train_seconds"]), t["generation"])
     finally:
         writer.close()
     old = None

@@ -1,8 +1,10 @@
 """The ``spacemod`` command: output, exit codes, and one-line errors."""
 
+import dataclasses
 import json
 import subprocess
 import sys
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -153,9 +155,24 @@ def test_evolve_rejects_bad_runs_before_any_work(tmp_path, capsys):
     (tmp_path / "config.json").write_text("{")
     assert main(["evolve", "--resume", str(tmp_path)]) == 2
     assert "corrupted" in capsys.readouterr().err
-    assert main(["evolve", "--preset", "huge"]) == 2
-    assert main(["evolve", "--algo", "pso"]) == 2
+    for flags, needle in [(["--preset", "huge"], "--preset 'huge'"), (["--algo", "pso"], "pso"),
+                          (["--population", "2"], "at least the tournament group"),
+                          (["--ppo.total-steps", "-5"], "total_steps must be a positive integer"),
+                          (["--out", str(full / "x" / "run")], "cannot create it"),
+                          (["--resume", str(full), "--population", "8"], "drop --population")]:
+        assert main(["evolve", *flags]) == 2
+        err = capsys.readouterr().err
+        assert needle in err and len(err.strip().splitlines()) == 1, (flags, err)
     assert (full / "x").read_text() == "data"       # nothing was touched
+
+
+def test_evolve_flags_override_the_preset():
+    from spacemod_mjx import cli, evolve
+    cmd = cli.parse(["evolve", "--preset", "quick", "--generations", "9", "--ppo.total-steps", "4096"])
+    assert cmd.config == evolve.preset("quick", generations=9,
+                                       ppo=dataclasses.replace(evolve.preset("quick").ppo, total_steps=4096))
+    assert cmd.out == Path("runs/quick")
+    assert cli.parse(["evolve"]).config == evolve.preset("smoke")
 
 
 def test_bench_rejects_bad_flags_before_any_work(tmp_path, capsys):
@@ -180,3 +197,19 @@ def test_render_writes_a_video_of_the_episode(tmp_path, capsys):
     assert not np.array_equal(video[0], video[-1])
     assert main(["render", str(tmp_path), "--out", str(tmp_path / "x.mp4")]) == 2
     assert "not a run directory" in capsys.readouterr().err
+
+
+@pytest.mark.parametrize("error,code,needle", [(OSError(28, "No space left on device", "/x/gen_0003.npz"), 1,
+                                                "/x/gen_0003.npz: No space left on device"),
+                                               (KeyboardInterrupt(), 130, "interrupted")])
+def test_failures_during_a_run_are_one_line_with_the_way_to_resume(tmp_path, capsys, monkeypatch, error, code,
+                                                                    needle):
+    from spacemod_mjx import evolve
+
+    def failing(*a, **k):
+        raise error
+    monkeypatch.setattr(evolve, "run", failing)
+    out = tmp_path / "run"
+    assert main(["evolve", "--out", str(out)]) == code
+    err = capsys.readouterr().err
+    assert needle in err and f"spacemod evolve --resume {out}" in err and len(err.strip().splitlines()) == 1

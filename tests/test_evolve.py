@@ -52,7 +52,8 @@ def test_run_directory_contents(tmp_path):
     ids = {r["id"] for r in recs}
     for r in recs:
         assert set(r) >= {"generation", "id", "parents", "genome", "fitness", "f_s", "f_c", "f_m", "F",
-                          "success_rate", "fuel_used", "train_seconds"}
+                          "success_rate", "fuel_used"}
+        assert "train_seconds" not in r      # wall times live in timings.jsonl
         assert all(p in ids and p < r["id"] for p in r["parents"])
         genome_json.from_json(r["genome"])  # every recorded genome is valid
         assert (r["generation"] == 0) == (r["parents"] == [])
@@ -146,6 +147,90 @@ def test_kill_9_then_resume(tmp_path):
     assert tensorboard_scalars(out / "tensorboard") == tensorboard_scalars(tmp_path / "clean" / "tensorboard")
 
 
+KILL_SCRIPT = """
+import os, signal, sys
+from pathlib import Path
+from spacemod_mjx import evolve, io
+cfg = evolve.EvolveConfig(algo="ega", env="feenv", population=8, children=4, generations=3, n_init=6, seed=1)
+target, nth, phase = sys.argv[2], int(sys.argv[3]), sys.argv[4]
+seen = [0]
+plain = io.atomic_write
+
+def dying(path, write):
+    if Path(path).name != target:
+        return plain(path, write)
+    seen[0] += 1
+    if seen[0] != nth:
+        return plain(path, write)
+    def half(tmp):
+        write(tmp)
+        if phase == "write":          # the temporary file half written
+            os.truncate(tmp, os.path.getsize(tmp) // 2)
+            os.kill(os.getpid(), signal.SIGKILL)
+    plain(path, half)
+    os.kill(os.getpid(), signal.SIGKILL)   # phase "rename": the new file just in place
+
+io.atomic_write = evolve.atomic_write = dying
+evolve.run(cfg, sys.argv[1], evolve.standin_evaluator, log=lambda s: None)
+"""
+
+
+@pytest.mark.parametrize("target,nth,phase", [("generations.jsonl", 3, "write"), ("generations.jsonl", 3, "rename"),
+                                              ("gen_0002.npz", 1, "write"), ("gen_0002.npz", 1, "rename")])
+def test_kill_during_an_atomic_write_then_resume(tmp_path, target, nth, phase):
+    out = tmp_path / "killed"
+    proc = subprocess.run([sys.executable, "-c", KILL_SCRIPT, str(out), target, str(nth), phase])
+    assert proc.returncode == -signal.SIGKILL
+    run(out, resume=True)
+    run(tmp_path / "clean")
+    assert (out / "generations.jsonl").read_bytes() == (tmp_path / "clean" / "generations.jsonl").read_bytes()
+    assert not list(out.rglob("*.tmp"))
+    assert sorted(p.name for p in (out / "checkpoints").iterdir()) == [f"gen_{g:04d}.npz" for g in range(4)]
+
+
+def test_disk_full_mid_write_then_resume(tmp_path, monkeypatch):
+    from spacemod_mjx import io
+
+    plain = io.atomic_write
+
+    def full(path, write):
+        if path.name == "gen_0002.npz":
+            def partly(tmp):
+                write(tmp)
+                raise OSError(28, "No space left on device", str(path))
+            return plain(path, partly)
+        return plain(path, write)
+
+    out = tmp_path / "full"
+    monkeypatch.setattr(evolve, "atomic_write", full)
+    with pytest.raises(OSError, match="No space left"):
+        run(out)
+    assert not list(out.rglob("*.tmp"))
+    monkeypatch.setattr(evolve, "atomic_write", plain)
+    run(out, resume=True)
+    run(tmp_path / "clean")
+    assert (out / "generations.jsonl").read_bytes() == (tmp_path / "clean" / "generations.jsonl").read_bytes()
+
+
+def test_failed_individual_gets_minus_inf_and_the_run_goes_on(tmp_path):
+    def failing(seed, genomes):
+        ev = evolve.standin_evaluator(seed, genomes)
+        ev.F[0] = np.nan                  # as population PPO reports a member whose state went NaN
+        ev.success_rate[0] = np.nan
+        return ev
+
+    lines = []
+    state = evolve.run(CFG, tmp_path / "f", failing, log=lines.append)
+    recs = records(tmp_path / "f")
+    failed = [r for r in recs if r["F"] is None]
+    assert len(failed) == CFG.generations + 1 and all(r["fitness"] is None for r in failed)
+    assert all(r["fitness"] is not None for r in recs if r["F"] is not None)
+    assert state.generation == CFG.generations
+    best = max(r["fitness"] for r in recs if r["fitness"] is not None)
+    assert np.isclose(np.max(state.scores.fitness), best)
+    assert sum("fitness -inf (failed" in line for line in lines) == len(failed)
+
+
 def test_dedupe_reuses_scores(tmp_path):
     calls = []
 
@@ -157,3 +242,16 @@ def test_dedupe_reuses_scores(tmp_path):
     evolve.run(cfg, tmp_path / "d", counting, log=lambda s: None)
     recs = records(tmp_path / "d")
     assert sum(calls) <= len(recs)
+
+
+def test_real_training_gives_the_same_records_twice(tmp_path):
+    """Same seed, config and device: the records of a run with real PPO are
+    the same bytes (the second run reuses the compiled trainer)."""
+    cfg = evolve.preset("smoke", generations=0)
+    for name in ("a", "b"):
+        evolve.run(cfg, tmp_path / name, evolve.ppo_evaluator(cfg, log=lambda s: None), log=lambda s: None)
+    a, b = ((tmp_path / n / "generations.jsonl").read_bytes() for n in ("a", "b"))
+    assert a == b
+    assert all(r["F"] is not None for r in records(tmp_path / "a"))
+    timings = evolve.read_timings(tmp_path / "a")
+    assert [t["generation"] for t in timings] == [0] and timings[0]["train_seconds"] > 0
