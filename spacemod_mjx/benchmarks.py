@@ -178,41 +178,55 @@ def brax_seconds_per_body(genome, env_name: str, cfg: PPOConfig, seed: int = 0) 
     return baseline.train(env, cfg, seed, run_evals=False)[1]
 
 
-def suite(scale: BenchScale, seed: int = 0, brax: bool = True, env_name: str = "meenv",
+PARTS = ("physics", "training", "generation", "brax")
+"""The measurements of :func:`suite`, in the order it runs them."""
+
+
+def suite(scale: BenchScale, seed: int = 0, parts: tuple[str, ...] = PARTS, env_name: str = "meenv",
           log=lambda _: None) -> dict:
-    """Every measurement of ``spacemod bench`` at ``scale``, as one dict."""
+    """The measurements of ``spacemod bench`` named in ``parts`` at ``scale``, as
+    one dict; the keys of a part left out are None (a full scale on a GPU can
+    then be run in pieces that each fit a time limit)."""
     out = {"device": str(jax.devices()[0].device_kind), "backend": jax.default_backend(),
-           "jax": jax.__version__, "env": env_name, "scale": dataclasses.asdict(scale)}
-    rows = []
-    for p, n in scale.env_shapes:
-        log(f"physics: {p} bodies x {n} envs, {scale.env_steps} control steps")
-        r = env_throughput(p, n, scale.env_steps, seed, repeats=1, fleeing=env_name == "meenv")
-        rows.append({k: r[k] for k in ("population", "envs", "control_steps", "env_steps_per_s", "seconds",
-                                       "first_call_seconds", "all_finite")})
-        log(f"  {r['env_steps_per_s']:,.0f} env steps/s, {1e3 * r['seconds'] / scale.env_steps:.1f} ms per step")
-    out["physics"] = rows
-    out["env_steps_per_s"] = {f"{r['population']}x{r['envs']}": r["env_steps_per_s"] for r in rows}
+           "jax": jax.__version__, "env": env_name, "scale": dataclasses.asdict(scale), "parts": list(parts),
+           "env_steps_per_s": None, "train_steps_per_s": None, "generation_seconds": None,
+           "baseline_brax_seconds_per_morphology": None}
+    if "physics" in parts:
+        rows = []
+        for p, n in scale.env_shapes:
+            log(f"physics: {p} bodies x {n} envs, {scale.env_steps} control steps")
+            r = env_throughput(p, n, scale.env_steps, seed, repeats=1, fleeing=env_name == "meenv")
+            rows.append({k: r[k] for k in ("population", "envs", "control_steps", "env_steps_per_s", "seconds",
+                                           "first_call_seconds", "all_finite")})
+            log(f"  {r['env_steps_per_s']:,.0f} env steps/s, {1e3 * r['seconds'] / scale.env_steps:.1f} ms per step")
+        out["physics"] = rows
+        out["env_steps_per_s"] = {f"{r['population']}x{r['envs']}": r["env_steps_per_s"] for r in rows}
 
     bodies = random_genome_list(jax.random.PRNGKey(seed + 3), scale.train_population)
-    log(f"training: {scale.train_population} bodies x {scale.train_ppo.total_steps} steps")
-    t = train_throughput(bodies, env_name, scale.train_ppo, seed)
-    out["training"] = t
-    out["train_steps_per_s"] = t["steady_env_steps_per_s"] or t["population"] * t["steps_per_body"] / t["seconds"]
-    log(f"  {out['train_steps_per_s']:,.0f} env steps/s with learning, {t['seconds']:.1f} s in all")
+    t = None
+    if "training" in parts:
+        log(f"training: {scale.train_population} bodies x {scale.train_ppo.total_steps} steps")
+        t = train_throughput(bodies, env_name, scale.train_ppo, seed)
+        out["training"] = t
+        out["train_steps_per_s"] = t["steady_env_steps_per_s"] or t["population"] * t["steps_per_body"] / t["seconds"]
+        log(f"  {out['train_steps_per_s']:,.0f} env steps/s with learning, {t['seconds']:.1f} s in all")
 
-    log(f"one generation of the {scale.generation_preset!r} preset")
-    g = generation_seconds(scale.generation_preset, env_name, seed)
-    out["generation"] = g
-    out["generation_seconds"] = g["seconds"]
-    log(f"  {g['seconds']:.1f} s{' (compilation included)' if g['compiled'] else ''}; "
-        f"the whole run about {g['run_estimate_seconds'] / 60:.1f} min")
+    if "generation" in parts:
+        log(f"one generation of the {scale.generation_preset!r} preset")
+        g = generation_seconds(scale.generation_preset, env_name, seed)
+        out["generation"] = g
+        out["generation_seconds"] = g["seconds"]
+        log(f"  {g['seconds']:.1f} s{' (compilation included)' if g['compiled'] else ''}; "
+            f"the whole run about {g['run_estimate_seconds'] / 60:.1f} min")
 
-    out["baseline_brax_seconds_per_morphology"] = None
-    if brax:
+    if "brax" in parts:
         log(f"brax ppo.train: 1 body x {scale.train_ppo.total_steps} steps")
         b = brax_seconds_per_body(bodies[0], env_name, scale.train_ppo, seed)
         out["baseline_brax_seconds_per_morphology"] = b
-        out["speedup_vs_sequential_brax"] = b * t["population"] / t["seconds"]
-        log(f"  {b:.1f} s per body; {t['population']} bodies one after another {b * t['population']:.0f} s, "
-            f"{out['speedup_vs_sequential_brax']:.1f}x the population trainer's {t['seconds']:.1f} s")
+        if t is not None:
+            out["speedup_vs_sequential_brax"] = b * t["population"] / t["seconds"]
+            log(f"  {b:.1f} s per body; {t['population']} bodies one after another {b * t['population']:.0f} s, "
+                f"{out['speedup_vs_sequential_brax']:.1f}x the population trainer's {t['seconds']:.1f} s")
+        else:
+            log(f"  {b:.1f} s per body")
     return out

@@ -440,8 +440,11 @@ class Bench:
     """Also write the JSON to this file, atomically."""
     env: Literal["feenv", "meenv"] = "meenv"
     seed: int = 0
-    brax: bool = True
-    """Time brax's ppo.train on one body (--no-brax skips it)."""
+    parts: tuple[Literal["physics", "training", "generation", "brax"], ...] = (
+        "physics", "training", "generation", "brax")
+    """The measurements to make (the others are null in the JSON), e.g.
+    --parts training brax: the full scale takes longer than some machines
+    may run one command."""
 
     def run(self) -> int:
         import jax
@@ -454,9 +457,12 @@ class Bench:
         scale = "quick" if self.quick else "full"
         log = lambda line: print(line, file=sys.stderr if self.json else sys.stdout, flush=True)
         log(f"spacemod bench ({scale}) on {jax.devices()[0].device_kind}")
-        r = benchmarks.suite(benchmarks.SCALES[scale], self.seed, self.brax, self.env, log)
+        if not self.parts:
+            raise UserError("--parts: name at least one of physics, training, generation, brax")
+        r = benchmarks.suite(benchmarks.SCALES[scale], self.seed, self.parts, self.env, log)
+        every = tuple(self.parts) == benchmarks.PARTS
         r["command"] = "spacemod bench" + (" --quick" if self.quick else "") + (
-            "" if self.brax else " --no-brax") + (f" --env {self.env}" if self.env != "meenv" else "")
+            "" if every else " --parts " + " ".join(self.parts)) + (f" --env {self.env}" if self.env != "meenv" else "")
         text = json.dumps(r, indent=1, default=float)
         if self.out is not None:
             atomic_write_text(self.out, text)

@@ -180,6 +180,8 @@ def test_bench_rejects_bad_flags_before_any_work(tmp_path, capsys):
     assert main(["bench", "--out", str(tmp_path / "missing" / "bench.json")]) == 2
     err = capsys.readouterr().err
     assert "does not exist" in err and len(err.strip().splitlines()) == 1
+    assert main(["bench", "--parts", "physics", "speed"]) == 2
+    assert "speed" in capsys.readouterr().err
     assert main(["bench", "--env", "xenv"]) == 2
     err = capsys.readouterr().err
     assert "xenv" in err and len(err.strip().splitlines()) == 1
