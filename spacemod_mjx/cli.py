@@ -20,8 +20,8 @@ from typing import Annotated, Literal
 import numpy as np
 import tyro
 
-from spacemod_mjx.config import (PRESETS, EvolveConfig, GenomeConfig, MorphologyConfig, PhysicsConfig, PPOConfig,
-                                 TaskConfig)
+from spacemod_mjx.config import (PRESETS, ClusterConfig, EvolveConfig, GenomeConfig, MorphologyConfig,
+                                 PhysicsConfig, PPOConfig, TaskConfig)
 from spacemod_mjx.config import preset as named_preset
 
 FAILED = 1
@@ -217,21 +217,32 @@ class Evolve:
     """Continue the killed run in this directory, with the configuration it was
     started with (no other flag may be given)."""
     config: Annotated[EvolveConfig, tyro.conf.arg(name="")] = named_preset("smoke")
+    cluster: ClusterConfig = ClusterConfig()
+    """Several processes (hosts) sharing the population; see cluster.py."""
 
     def run(self) -> int:
+        from spacemod_mjx import cluster
+
+        cluster.initialize(self.cluster)   # before evolve: its imports already make arrays
         from spacemod_mjx import evolve
 
+        writer = cluster.is_writer()
+        log = print if writer else (lambda _: None)
         try:
             if self.resume is not None:
                 cfg, out = evolve.load_config(self.resume), self.resume
             else:
                 cfg, out = self.config, self.out
-                if out.is_dir() and any(out.iterdir()):
-                    raise UserError(f"{out}: already exists and is not empty; pass --resume {out} to continue it")
-                _make_output_dir(out)
-            state = evolve.run(cfg, out, evolve.ppo_evaluator(cfg), resume=self.resume is not None)
+                if writer:
+                    if out.is_dir() and any(out.iterdir()):
+                        raise UserError(f"{out}: already exists and is not empty; pass --resume {out} to continue it")
+                    _make_output_dir(out)
+            state = evolve.run(cfg, out, evolve.ppo_evaluator(cfg, log), resume=self.resume is not None, log=log,
+                               write=writer)
         except evolve.RunError as e:
             raise UserError(str(e)) from None
+        if not writer:
+            return 0
         best = int(np.argmax(np.where(np.isfinite(state.scores.fitness), state.scores.fitness, -np.inf)))
         print(f"done: best fitness {state.scores.fitness[best]:.1f} (id {int(state.ids[best])}); "
               f"{out}/best/genome.json and {out}/best/robot.xml")
@@ -250,7 +261,8 @@ def _evolve_defaults(args: list[str]) -> Evolve:
     if name not in PRESETS:
         raise UserError(f"--preset {name!r}: expected one of {', '.join(PRESETS)}")
     if "--resume" in args or any(a.startswith("--resume=") for a in args):
-        extra = [a for a in args if a.startswith("--") and a.split("=")[0] not in ("--resume", "--help", "-h")]
+        extra = [a for a in args if a.startswith("--") and a.split("=")[0] not in ("--resume", "--help", "-h")
+                 and not a.startswith("--cluster.")]
         if extra:
             raise UserError(f"--resume takes the run's own configuration; drop {extra[0].split('=')[0]}")
     return Evolve(preset=name, out=Path("runs") / name, config=named_preset(name))

@@ -517,3 +517,28 @@ def preset(name: str, **overrides) -> EvolveConfig:
     if name not in PRESETS:
         raise ValueError(f"unknown preset {name!r} (expected one of {', '.join(PRESETS)})")
     return EvolveConfig(**{**PRESETS[name], **overrides})
+
+
+@dataclasses.dataclass(frozen=True)
+class ClusterConfig:
+    """Processes that run one evolution together (``jax.distributed``; cluster.py).
+    Not part of a run's configuration: the results do not depend on it beyond
+    round-off, and a run may be resumed on another cluster."""
+
+    coordinator: str | None = None
+    """host:port of process 0, which every process connects to."""
+    num_processes: int = 1
+    process_id: int = 0
+    """0 .. num_processes - 1; process 0 writes the run directory."""
+
+    def __post_init__(self):
+        if self.num_processes < 1:
+            raise ValueError(f"num_processes must be at least 1, got {self.num_processes}")
+        if not 0 <= self.process_id < self.num_processes:
+            raise ValueError(f"process_id must be in 0..{self.num_processes - 1}, got {self.process_id}")
+        if self.num_processes > 1 and not self.coordinator:
+            raise ValueError("several processes need a coordinator (host:port of process 0)")
+        if self.coordinator is not None and (":" not in self.coordinator
+                                             or not self.coordinator.rsplit(":", 1)[1].isdigit()):
+            raise ValueError(f"coordinator must be host:port, got {self.coordinator!r}")
+

@@ -99,7 +99,8 @@ def ppo_evaluator(cfg: EvolveConfig, log: Callable[[str], None] = print):
     from spacemod_mjx import ppo
 
     def evaluate(seed: int, genomes: Sequence[G.Genome]) -> "Evaluation":
-        r = ppo.train(seed, list(genomes), cfg.env, cfg.ppo, cfg.task, cfg.physics, cfg.morphology, log=log)
+        r = ppo.train(seed, list(genomes), cfg.env, cfg.ppo, cfg.task, cfg.physics, cfg.morphology, log=log,
+                      shard=True)
         last = lambda a: np.array([row[np.isfinite(row)][-1] if np.isfinite(row).any() else np.nan for row in a])
         configs = {"ppo": cfg.ppo, "task": cfg.task, "physics": cfg.physics, "morphology": cfg.morphology,
                    "genome": cfg.genome}
@@ -116,7 +117,8 @@ def ppo_evaluator(cfg: EvolveConfig, log: Callable[[str], None] = print):
 
         return Evaluation(F=np.asarray(r.F, np.float64), success_rate=last(r.curves["success_rate"]),
                           fuel_used=last(r.curves["fuel_used"]),
-                          train_seconds=np.full(len(genomes), r.wall / len(genomes)), save=save)
+                          train_seconds=np.full(len(genomes), r.wall / len(genomes)), save=save,
+                          failed=np.asarray(r.failed, bool))
     return evaluate
 
 
@@ -130,6 +132,8 @@ class Evaluation:
     train_seconds: np.ndarray
     save: Callable[[Path, Sequence[int]], None] | None = None
     """save(folder, ids): write each individual's trained policy to folder/<id>/."""
+    failed: np.ndarray | None = None
+    """bool [N]: training went NaN (else a NaN F means no episode ended)."""
 
 
 Evaluator = Callable[[int, Sequence[G.Genome]], Evaluation]
@@ -178,19 +182,19 @@ _NUMBERS = ("F", "success_rate", "fuel_used")
 
 
 def _evaluate(genomes, ids, seed: int, evaluator: Evaluator, cfg: EvolveConfig, cache: dict,
-              policies: Path) -> Evaluation:
+              policies: Path | None) -> Evaluation:
     """Run the inner loop (reusing cached designs when ``dedupe`` is on) and
-    save the trained policies under ``policies/<id>/``."""
+    save the trained policies under ``policies/<id>/`` (unless None)."""
     if not cfg.dedupe:
         ev = evaluator(seed, genomes)
-        if ev.save is not None:
+        if ev.save is not None and policies is not None:
             ev.save(policies, [int(i) for i in ids])
         return ev
     keys = [canonical.canonical_hash(g) for g in genomes]
     todo = [i for i, k in enumerate(keys) if k not in cache]
     if todo:
         fresh = evaluator(seed, [genomes[i] for i in todo])
-        if fresh.save is not None:
+        if fresh.save is not None and policies is not None:
             fresh.save(policies, [int(ids[i]) for i in todo])
         for j, i in enumerate(todo):
             cache[keys[i]] = tuple(float(getattr(fresh, name)[j]) for name in _NUMBERS)
@@ -437,24 +441,34 @@ def generation_key(seed: int, generation: int):
 
 
 def run(cfg: EvolveConfig, out, evaluator: Evaluator, resume: bool = False,
-        log: Callable[[str], None] = print) -> State:
-    """Run (or resume) an evolution into directory ``out``; returns the final state."""
+        log: Callable[[str], None] = print, write: bool = True) -> State:
+    """Run (or resume) an evolution into directory ``out``; returns the final state.
+
+    ``write``: False for every process of a cluster but the first
+    (cluster.py): it runs the same generations and reads ``out`` to resume,
+    but writes nothing.
+    """
     out = Path(out)
     if resume:
         _check_resumable(out, cfg)
-        for stale in out.rglob(".*.tmp"):   # left by a kill during an atomic write
-            stale.unlink()
-        for stale in [*out.glob("best/.*"), *out.glob("policies/.*"), *out.glob(".tensorboard.*")]:
-            shutil.rmtree(stale, ignore_errors=True)
+        if write:
+            for stale in out.rglob(".*.tmp"):   # left by a kill during an atomic write
+                stale.unlink()
+            for stale in [*out.glob("best/.*"), *out.glob("policies/.*"), *out.glob(".tensorboard.*")]:
+                shutil.rmtree(stale, ignore_errors=True)
         state = _load_latest(out, log)
-    else:
+    elif write:
         if out.exists() and any(out.iterdir()):
             raise RunError(f"{out}: already exists and is not empty; pass --resume to continue it")
         out.mkdir(parents=True, exist_ok=True)
-        (out / "checkpoints").mkdir(exist_ok=True)
         atomic_write_text(out / "config.json", json.dumps(resolved_config(cfg), indent=1, sort_keys=True))
         state = None
-    (out / "checkpoints").mkdir(exist_ok=True)
+    else:
+        state = None
+    if write:
+        (out / "checkpoints").mkdir(exist_ok=True)
+    policies = out / "policies" if write else None
+    commit = _commit if write else (lambda *a: None)
     cache = _cache_from(state.records) if (state is not None and cfg.dedupe) else {}
     started = time.perf_counter()
 
@@ -466,13 +480,13 @@ def run(cfg: EvolveConfig, out, evaluator: Evaluator, resume: bool = False,
         genomes = _unstack(jax.tree_util.tree_map(np.asarray, pop))
         ids = np.arange(cfg.population)
         log(f"generation 0/{cfg.generations}: training individuals {ids[0]}-{ids[-1]} at once")
-        ev = _evaluate(genomes, ids, cfg.seed * 1_000_003, evaluator, cfg, cache, out / "policies")
+        ev = _evaluate(genomes, ids, cfg.seed * 1_000_003, evaluator, cfg, cache, policies)
         scores, metrics = _score(genomes, ev, cfg)
         _log_individuals(log, 0, ids, scores, ev)
         records = _records(0, ids, np.full((cfg.population, 2), -1), genomes, scores, metrics, ev)
         state = State(0, cfg.population, ids, _stack(genomes), scores, records,
                       [_timing(0, ev, cfg.ppo.num_updates * cfg.ppo.steps_per_update)])
-        _commit(out, state, cfg, log, started, 0)
+        commit(out, state, cfg, log, started, 0)
 
     propose, replace = _propose_fn(cfg), _replace_fn(cfg)
     first = state.generation + 1          # the first generation this call runs (for the ETA)
@@ -488,7 +502,7 @@ def run(cfg: EvolveConfig, out, evaluator: Evaluator, resume: bool = False,
         kid_genomes = _unstack(jax.tree_util.tree_map(np.asarray, kids))
         kid_ids = state.next_id + np.arange(cfg.children)
         log(f"generation {g}/{cfg.generations}: training individuals {kid_ids[0]}-{kid_ids[-1]} at once")
-        ev = _evaluate(kid_genomes, kid_ids, cfg.seed * 1_000_003 + g, evaluator, cfg, cache, out / "policies")
+        ev = _evaluate(kid_genomes, kid_ids, cfg.seed * 1_000_003 + g, evaluator, cfg, cache, policies)
         kid_scores, metrics = _score(kid_genomes, ev, cfg)
         _log_individuals(log, g, kid_ids, kid_scores, ev)
         parent_ids = np.where(np.asarray(parents) >= 0, state.ids[np.clip(np.asarray(parents), 0, None)], -1)
@@ -500,14 +514,16 @@ def run(cfg: EvolveConfig, out, evaluator: Evaluator, resume: bool = False,
             scores=jax.tree_util.tree_map(np.asarray, new_scores),
             records=state.records + _records(g, kid_ids, parent_ids, kid_genomes, kid_scores, metrics, ev),
             timings=state.timings + [_timing(g, ev, cfg.ppo.num_updates * cfg.ppo.steps_per_update)])
-        _commit(out, state, cfg, log, started, first)
+        commit(out, state, cfg, log, started, first)
     return state
 
 
 def _log_individuals(log, generation: int, ids, scores, ev: Evaluation) -> None:
     fmt = lambda x: "nan" if not np.isfinite(x) else f"{x:.2f}"
     for i, ident in enumerate(ids):
-        fit = "-inf (failed: training went NaN)" if np.isnan(ev.F[i]) else fmt(scores.fitness[i])
+        failed = ev.failed is not None and bool(ev.failed[i])
+        fit = ("-inf (failed: training went NaN)" if failed else
+               "-inf (no episode ended in training)" if np.isnan(ev.F[i]) else fmt(scores.fitness[i]))
         log(f"  generation {generation} individual {int(ident)}: fitness {fit}  "
             f"F {fmt(ev.F[i])}  success {fmt(ev.success_rate[i])}  fuel {fmt(ev.fuel_used[i])} kg")
 

@@ -475,7 +475,7 @@ def stack_models(models: Sequence[mujoco.MjModel], device: jax.Device | None = N
     """
     if not models:
         raise ValueError("stack_models needs at least one model")
-    cpu = jax.devices("cpu")[0]
+    cpu = jax.local_devices(backend="cpu")[0]
     mx = [put_model(m, device=cpu) for m in models]
     _check_static(mx)
     paths_leaves = [jax.tree_util.tree_flatten_with_path(m)[0] for m in mx]
@@ -494,7 +494,7 @@ def stack_models(models: Sequence[mujoco.MjModel], device: jax.Device | None = N
         else:
             leaves.append(vals[0])
             axes.append(None)
-    device = device or jax.devices()[0]
+    device = device or jax.local_devices()[0]
     batched = jax.device_put(jax.tree_util.tree_unflatten(treedef, leaves), device)
     return batched, jax.tree_util.tree_unflatten(treedef, axes)
 

@@ -37,7 +37,7 @@ from brax.training.acme import running_statistics, specs
 from brax.training.agents.ppo import losses as ppo_losses
 from brax.training.agents.ppo import networks as ppo_networks
 
-from spacemod_mjx import mjcf, physics
+from spacemod_mjx import cluster, mjcf, physics
 from spacemod_mjx.config import PPOConfig
 from spacemod_mjx.envs import pursuit
 
@@ -466,7 +466,14 @@ def shard_population(tree, in_axes=None, mesh=None):
     from jax.sharding import Mesh, NamedSharding, PartitionSpec as PS
 
     mesh = mesh or Mesh(np.array(jax.devices()), ("pop",))
+    many = jax.process_count() > 1
+
     def put(x, ax=0):
+        if many and isinstance(x, jax.Array):
+            # Every process holds the same value: place it from the host, as
+            # moving a process-local array onto other processes' devices is a
+            # transfer the CPU collectives do not make.
+            x = np.asarray(x)
         if ax is None or not hasattr(x, "shape"):
             return jax.device_put(x, NamedSharding(mesh, PS()))
         spec = [None] * x.ndim
@@ -479,7 +486,8 @@ def shard_population(tree, in_axes=None, mesh=None):
 
 @dataclasses.dataclass
 class Result:
-    """Host results of :func:`train`: members (Member[P], on the device),
+    """Host results of :func:`train`: members (Member[P], on the devices; on the
+    host when several processes share the population),
     curves (dict of [P, updates] numpy arrays), F [P], failed [P], wall seconds."""
 
     members: Member
@@ -526,7 +534,7 @@ def train(key_seed: int, genomes: Sequence, env_name: str, cfg: PPOConfig, task,
         fn = pop.chunk if total - done >= chunk else pop_tail.chunk
         t0 = time.perf_counter()
         members, c = fn(members, models, bodies)
-        c = jax.tree_util.tree_map(np.asarray, c)
+        c = cluster.to_host(c)
         curves.append(c)
         done += c.loss.shape[1]
         if on_chunk:
@@ -537,14 +545,16 @@ def train(key_seed: int, genomes: Sequence, env_name: str, cfg: PPOConfig, task,
             with np.errstate(all="ignore"):
                 ret = np.nanmean(c.mean_return[:, -1]) if np.isfinite(c.mean_return[:, -1]).any() else np.nan
                 suc = np.nanmean(c.success_rate[:, -1]) if np.isfinite(c.success_rate[:, -1]).any() else np.nan
-            failed = int(np.asarray(members.failed).sum())
+            failed = int(cluster.to_host(members.failed).sum())
             log(f"update {done}/{total}  steps/member {done * cfg.steps_per_update}  {sps:,.0f} steps/s  "
                 f"return {ret:.1f}  success {suc:.2f}  F {np.nanmean(c.F[:, -1]) if np.isfinite(c.F[:, -1]).any() else float('nan'):.1f}"
                 f"  failed {failed}/{p}")
     joined = {f.name: np.concatenate([getattr(c, f.name) for c in curves], axis=1)
               for f in dataclasses.fields(Curve)}
-    F = np.asarray(fitness(members))
-    return Result(members=members, curves=joined, F=F, failed=np.asarray(members.failed),
+    F = cluster.to_host(fitness(members))
+    if jax.process_count() > 1:      # the members are spread over processes: gather them here
+        members = cluster.to_host(members)
+    return Result(members=members, curves=joined, F=F, failed=cluster.to_host(members.failed),
                   wall=time.perf_counter() - start)
 
 

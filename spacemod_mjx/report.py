@@ -22,6 +22,7 @@ import base64
 import dataclasses
 import html
 import json
+import warnings
 from pathlib import Path
 from typing import Callable
 
@@ -109,16 +110,23 @@ def plot_frameworks(runs: list[Run], path, labels: list[str] | None = None, titl
     for k, (lab, members) in enumerate(groups.items()):
         colour = f"C{k}"
         curves = [fitness_curves(r) for r in members]
-        n = min(len(c[0]) for c in curves)
-        gens = curves[0][0][:n]
-        best = np.array([c[1][:n] for c in curves])
-        mean = np.array([c[2][:n] for c in curves])
+        # Seeds may have reached different generations: each generation's
+        # statistics are over the seeds that reached it.
+        n = max(len(c[0]) for c in curves)
+        pad = lambda y: np.concatenate([y, np.full(n - len(y), np.nan)])
+        gens = np.arange(n)
+        best = np.array([pad(c[1]) for c in curves])
+        mean = np.array([pad(c[2]) for c in curves])
         seeds = f" ({len(members)} seeds)" if len(members) > 1 else ""
-        ax.plot(gens, best.mean(0), color=colour, label=f"{lab} best{seeds}")
-        ax.plot(gens, mean.mean(0), color=colour, ls="--", alpha=0.8, label=f"{lab} mean")
-        if len(members) > 1:
-            ax.fill_between(gens, best.min(0), best.max(0), color=colour, alpha=0.18, lw=0)
-            ax.fill_between(gens, mean.min(0), mean.max(0), color=colour, alpha=0.08, lw=0)
+        marker = "o" if n <= 12 else None
+        with np.errstate(all="ignore"), warnings.catch_warnings():
+            warnings.simplefilter("ignore", RuntimeWarning)     # all-NaN columns
+            ax.plot(gens, np.nanmean(best, 0), color=colour, marker=marker, ms=3, label=f"{lab} best{seeds}")
+            ax.plot(gens, np.nanmean(mean, 0), color=colour, ls="--", marker=marker, ms=3, alpha=0.8,
+                    label=f"{lab} mean")
+            if len(members) > 1:
+                ax.fill_between(gens, np.nanmin(best, 0), np.nanmax(best, 0), color=colour, alpha=0.18, lw=0)
+                ax.fill_between(gens, np.nanmin(mean, 0), np.nanmax(mean, 0), color=colour, alpha=0.08, lw=0)
     ax.set_xlabel("generation")
     ax.set_ylabel("fitness (MA)")
     if title:

@@ -217,6 +217,7 @@ def test_failed_individual_gets_minus_inf_and_the_run_goes_on(tmp_path):
         ev = evolve.standin_evaluator(seed, genomes)
         ev.F[0] = np.nan                  # as population PPO reports a member whose state went NaN
         ev.success_rate[0] = np.nan
+        ev.failed = np.arange(len(ev.F)) == 0
         return ev
 
     lines = []

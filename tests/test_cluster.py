@@ -1,0 +1,51 @@
+"""One evolution over several processes (jax.distributed), on the CPU: two
+processes of one device each give the same records as one process whose
+two devices share the population."""
+
+import os
+import socket
+import subprocess
+import sys
+
+import pytest
+
+from spacemod_mjx.cli import main
+
+FLAGS = ["evolve", "--preset", "smoke", "--generations", "0"]
+
+
+def _spacemod(args, devices=1):
+    env = {**os.environ, "PYTHONUNBUFFERED": "1",
+           "XLA_FLAGS": f"--xla_force_host_platform_device_count={devices}"}
+    code = "import sys; from spacemod_mjx.cli import main; sys.exit(main(sys.argv[1:]))"
+    return subprocess.Popen([sys.executable, "-c", code, *args], env=env, stdout=subprocess.PIPE,
+                            stderr=subprocess.STDOUT, text=True)
+
+
+def _free_port() -> int:
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+def test_two_processes_match_two_devices_of_one(tmp_path):
+    out = tmp_path / "cluster"
+    cluster = ["--cluster.coordinator", f"127.0.0.1:{_free_port()}", "--cluster.num-processes", "2"]
+    procs = [_spacemod([*FLAGS, "--out", str(out), *cluster, "--cluster.process-id", str(i)]) for i in (0, 1)]
+    alone = _spacemod([*FLAGS, "--out", str(tmp_path / "alone")], devices=2)
+    logs = [p.communicate(timeout=600)[0] for p in (*procs, alone)]
+    assert [p.returncode for p in (*procs, alone)] == [0, 0, 0], "\n".join(log[-1500:] for log in logs)
+    assert (out / "generations.jsonl").read_bytes() == (tmp_path / "alone" / "generations.jsonl").read_bytes()
+    assert "generation 0/0" in logs[0] and "generation 0/0" not in logs[1]     # process 0 alone reports
+    assert (out / "best" / "policy" / "policy.json").is_file()
+
+
+@pytest.mark.parametrize("flags,needle", [
+    (["--cluster.num-processes", "2"], "need a coordinator"),
+    (["--cluster.num-processes", "2", "--cluster.coordinator", "host0"], "host:port"),
+    (["--cluster.num-processes", "2", "--cluster.coordinator", "h:1", "--cluster.process-id", "2"], "0..1"),
+])
+def test_bad_cluster_flags_are_one_line(capsys, flags, needle):
+    assert main(["evolve", *flags]) == 2
+    err = capsys.readouterr().err
+    assert needle in err and len(err.strip().splitlines()) == 1
