@@ -40,7 +40,7 @@ from spacemod_mjx import __version__, canonical, fitness, morphology, outer_loop
 from spacemod_mjx import genome as G
 from spacemod_mjx import genome_json
 from spacemod_mjx.config import EvolveConfig, GenomeConfig, MorphologyConfig, preset  # noqa: F401 (re-exported)
-from spacemod_mjx.io import atomic_write, atomic_write_text
+from spacemod_mjx.io import atomic_write, atomic_write_text, save_figure
 
 RUN_FORMAT = "spacemod-run/6"  # /6: timings.jsonl holds the wall times, no longer the records
 READABLE_FORMATS = (RUN_FORMAT, "spacemod-run/5")
@@ -268,13 +268,15 @@ def _write_checkpoint(run: Path, state: State, cfg: EvolveConfig) -> None:
     atomic_write(path, lambda tmp: np.savez(open(tmp, "wb"), **arrays))
 
 
-def _timing(generation: int, ev: Evaluation, steps_per_body: int) -> dict:
+def _timing(generation: int, ev: Evaluation, cfg: EvolveConfig) -> dict:
     """Wall time of a generation's inner loop: kept apart from the records,
-    which must not depend on how fast the machine was."""
-    trained = int(np.count_nonzero(ev.train_seconds)) if np.any(ev.train_seconds) else len(ev.F)
+    which must not depend on how fast the machine was. Individuals reused by
+    de-duplication took no time and trained no steps."""
     seconds = float(np.sum(ev.train_seconds))
+    trained = int(np.count_nonzero(ev.train_seconds))
+    steps = trained * cfg.ppo.num_updates * cfg.ppo.steps_per_update
     return {"generation": generation, "individuals": len(ev.F), "train_seconds": seconds,
-            "env_steps_per_s": trained * steps_per_body / seconds if seconds > 0 else None}
+            "env_steps_per_s": steps / seconds if seconds > 0 else None}
 
 
 def read_timings(run: Path) -> list[dict]:
@@ -314,10 +316,11 @@ def _load_latest(run: Path, warn: Callable[[str], None]) -> State | None:
     for ckpt in sorted((run / "checkpoints").glob("gen_*.npz"), reverse=True):
         try:
             state = _read_checkpoint(ckpt, records)
-            state.timings = [t for t in read_timings(run) if t.get("generation", 1 << 30) <= state.generation]
-            return state
         except (OSError, KeyError, ValueError, zipfile.BadZipFile, EOFError) as e:
             warn(f"warning: checkpoint {ckpt.name} is unreadable ({type(e).__name__}); using the previous one")
+            continue
+        state.timings = [t for t in read_timings(run) if t.get("generation", 1 << 30) <= state.generation]
+        return state
     return None
 
 
@@ -377,8 +380,7 @@ def plot_fitness(run: Path, records: list[dict], population_history: list[tuple[
     import matplotlib.pyplot as plt
 
     gens = [g for g, _ in population_history]
-    best = [np.max(f[np.isfinite(f)]) if np.isfinite(f).any() else np.nan for _, f in population_history]
-    mean = [np.mean(f[np.isfinite(f)]) if np.isfinite(f).any() else np.nan for _, f in population_history]
+    best, mean = zip(*(best_and_mean(f) for _, f in population_history))
     fig, ax = plt.subplots(figsize=(6, 3.5), dpi=120)
     ax.plot(gens, best, label="best", color="tab:red")
     ax.plot(gens, mean, label="mean", color="tab:blue")
@@ -388,8 +390,13 @@ def plot_fitness(run: Path, records: list[dict], population_history: list[tuple[
     ax.grid(alpha=0.3)
     fig.tight_layout()
     (run / "plots").mkdir(exist_ok=True)
-    atomic_write(run / "plots" / "fitness.png", lambda tmp: fig.savefig(tmp, format="png"))
-    plt.close(fig)
+    save_figure(fig, run / "plots" / "fitness.png")
+
+
+def best_and_mean(f: np.ndarray) -> tuple[float, float]:
+    """Best and mean of the finite fitnesses in ``f`` [N] (NaN, NaN if none)."""
+    f = f[np.isfinite(f)]
+    return (float(f.max()), float(f.mean())) if f.size else (np.nan, np.nan)
 
 
 def population_pools(records: list[dict], cfg: EvolveConfig) -> list[tuple[int, list[dict]]]:
@@ -411,9 +418,9 @@ def record_fitness(records: list[dict]) -> np.ndarray:
     return np.array([r["fitness"] if r["fitness"] is not None else -np.inf for r in records], np.float64)
 
 
-def _population_history(records: list[dict], cfg: EvolveConfig) -> list[tuple[int, np.ndarray]]:
-    """The population's fitnesses after each generation."""
-    return [(g, record_fitness(pool)) for g, pool in population_pools(records, cfg)]
+def population_history(pools: list[tuple[int, list[dict]]]) -> list[tuple[int, np.ndarray]]:
+    """The population's fitnesses after each generation, from :func:`population_pools`."""
+    return [(g, record_fitness(pool)) for g, pool in pools]
 
 
 # ----------------------------------------------------------------------------
@@ -471,6 +478,7 @@ def run(cfg: EvolveConfig, out, evaluator: Evaluator, resume: bool = False,
     commit = _commit if write else (lambda *a: None)
     cache = _cache_from(state.records) if (state is not None and cfg.dedupe) else {}
     started = time.perf_counter()
+    first = 0 if state is None else state.generation + 1   # the first generation this call runs (for the ETA)
 
     if state is None:
         key = generation_key(cfg.seed, 0)
@@ -485,11 +493,10 @@ def run(cfg: EvolveConfig, out, evaluator: Evaluator, resume: bool = False,
         _log_individuals(log, 0, ids, scores, ev)
         records = _records(0, ids, np.full((cfg.population, 2), -1), genomes, scores, metrics, ev)
         state = State(0, cfg.population, ids, _stack(genomes), scores, records,
-                      [_timing(0, ev, cfg.ppo.num_updates * cfg.ppo.steps_per_update)])
-        commit(out, state, cfg, log, started, 0)
+                      [_timing(0, ev, cfg)])
+        commit(out, state, cfg, log, started, first)
 
     propose, replace = _propose_fn(cfg), _replace_fn(cfg)
-    first = state.generation + 1          # the first generation this call runs (for the ETA)
     while state.generation < cfg.generations:
         g = state.generation + 1
         key = generation_key(cfg.seed, g)
@@ -513,7 +520,7 @@ def run(cfg: EvolveConfig, out, evaluator: Evaluator, resume: bool = False,
             population=jax.tree_util.tree_map(np.asarray, new_pop),
             scores=jax.tree_util.tree_map(np.asarray, new_scores),
             records=state.records + _records(g, kid_ids, parent_ids, kid_genomes, kid_scores, metrics, ev),
-            timings=state.timings + [_timing(g, ev, cfg.ppo.num_updates * cfg.ppo.steps_per_update)])
+            timings=state.timings + [_timing(g, ev, cfg)])
         commit(out, state, cfg, log, started, first)
     return state
 
@@ -535,7 +542,7 @@ def _commit(out: Path, state: State, cfg: EvolveConfig, log, started: float, fir
     atomic_write_text(out / "timings.jsonl", "".join(json.dumps(t, sort_keys=True) + "\n" for t in state.timings))
     _write_checkpoint(out, state, cfg)
     _write_best(out, state, cfg)
-    history = _population_history(state.records, cfg)
+    history = population_history(population_pools(state.records, cfg))
     plot_fitness(out, state.records, history)
     tensorboard_log.write(out, state.records, history, state.timings)
     f = state.scores.fitness[np.isfinite(state.scores.fitness)]

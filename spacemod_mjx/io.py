@@ -35,6 +35,16 @@ def atomic_write_text(path, text: str) -> None:
     atomic_write(path, lambda tmp: Path(tmp).write_text(text, encoding="utf-8"))
 
 
+def save_figure(fig, path) -> None:
+    """Write a matplotlib figure as a PNG, atomically, and close it."""
+    import matplotlib.pyplot as plt
+
+    try:
+        atomic_write(Path(path), lambda tmp: fig.savefig(tmp, format="png"))
+    finally:
+        plt.close(fig)
+
+
 def staging_dir(parent, name: str) -> Path:
     """A fresh hidden folder in ``parent`` to build ``name`` in before renaming
     it into place, with the permissions a plain mkdir would give."""

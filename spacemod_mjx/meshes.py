@@ -16,7 +16,7 @@ import trimesh
 from spacemod_mjx import genome as G
 from spacemod_mjx import mjcf, morphology
 from spacemod_mjx.config import MorphologyConfig
-from spacemod_mjx.io import atomic_write
+from spacemod_mjx.io import atomic_write, save_figure
 
 NOZZLE_RGBA = (0.25, 0.25, 0.25, 1.0)
 
@@ -104,16 +104,6 @@ def draw(ax, scene: trimesh.Scene, title: str = "", legend: bool = True) -> None
         ax.legend(handles=handles, loc="upper left", frameon=False, fontsize=8)
     if title:
         ax.set_title(title, fontsize=10)
-
-
-def save_figure(fig, path) -> None:
-    """Write a matplotlib figure as a PNG, atomically, and close it."""
-    import matplotlib.pyplot as plt
-
-    try:
-        atomic_write(Path(path), lambda tmp: fig.savefig(tmp, format="png"))
-    finally:
-        plt.close(fig)
 
 
 def write_png(scene: trimesh.Scene, path, title: str = "", size_px: int = 900) -> None:

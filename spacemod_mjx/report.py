@@ -29,7 +29,7 @@ from typing import Callable
 import numpy as np
 
 from spacemod_mjx import canonical, evolve, genome_json, meshes
-from spacemod_mjx.io import atomic_write_text
+from spacemod_mjx.io import atomic_write_text, save_figure
 
 TOP = 10            # rows of the table of individuals
 CURVES = 5          # individuals in the training-curve figures
@@ -85,15 +85,10 @@ def _plt():
     return plt
 
 
-def _finite_stats(f: np.ndarray) -> tuple[float, float]:
-    f = f[np.isfinite(f)]
-    return (float(f.max()), float(f.mean())) if f.size else (np.nan, np.nan)
-
-
 def fitness_curves(run: Run) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """(generations [G], best [G], mean [G]) of the population's fitness."""
     gens = np.array([g for g, _ in run.pools])
-    stats = np.array([_finite_stats(evolve.record_fitness(pool)) for _, pool in run.pools])
+    stats = np.array([evolve.best_and_mean(f) for _, f in evolve.population_history(run.pools)])
     return gens, stats[:, 0], stats[:, 1]
 
 
@@ -134,7 +129,7 @@ def plot_frameworks(runs: list[Run], path, labels: list[str] | None = None, titl
     ax.grid(alpha=0.3)
     ax.legend(fontsize=8, ncol=2 if len(groups) > 1 else 1)
     fig.tight_layout()
-    meshes.save_figure(fig, path)
+    save_figure(fig, path)
 
 
 def gallery_generations(run: Run) -> list[int]:
@@ -155,7 +150,7 @@ def plot_gallery(run: Run, path) -> None:
         meshes.draw(fig.add_subplot(1, len(gens), k + 1, projection="3d"), scene,
                     f"generation {g}: #{r['id']}, {ma}", legend=k == 0)
     fig.subplots_adjust(0, 0, 1, 0.92, wspace=0.02)
-    meshes.save_figure(fig, path)
+    save_figure(fig, path)
 
 
 def episode(policy_dir: Path, seed: int):
@@ -203,7 +198,7 @@ def plot_trajectories(tracks: list[tuple[str, object]], path, title: str = "") -
     if title:
         fig.suptitle(title, fontsize=10)
     fig.tight_layout()
-    meshes.save_figure(fig, path)
+    save_figure(fig, path)
 
 
 def _curve(policy_dir: Path | None) -> dict | None:
@@ -258,7 +253,7 @@ def plot_training(run: Run, quantity: str, path, ylabel: str) -> bool:
     ax.grid(alpha=0.3)
     ax.legend(fontsize=8)
     fig.tight_layout()
-    meshes.save_figure(fig, path)
+    save_figure(fig, path)
     return True
 
 
@@ -310,7 +305,7 @@ def plot_family_tree(run: Run, path) -> None:
     ax.set_xlim(0, 1)
     ax.set_title(f"ancestry of #{best['id']} (red), {len(ids)} individuals", fontsize=10)
     fig.tight_layout()
-    meshes.save_figure(fig, path)
+    save_figure(fig, path)
 
 
 # -- the page --------------------------------------------------------------------
@@ -373,7 +368,7 @@ def report(run: Run, seed: int = 0, trajectories: bool = True,
     plots.mkdir(exist_ok=True)
     figures, notes = [], []
 
-    evolve.plot_fitness(run.path, run.records, evolve._population_history(run.records, run.cfg))
+    evolve.plot_fitness(run.path, run.records, evolve.population_history(run.pools))
     figures.append((plots / "fitness.png", "Best and mean fitness of the population per generation (paper Fig. 7)."))
     plot_gallery(run, plots / "gallery.png")
     figures.append((plots / "gallery.png", "The best body at the first, middle and last generation (paper Fig. 6, 11)."))
