@@ -249,9 +249,69 @@ class Evolve:
         return 0
 
 
-def _evolve_defaults(args: list[str]) -> Evolve:
-    """Evolve's defaults for these flags: the named preset's config, so that
-    every other flag overrides the preset rather than a global default."""
+@dataclasses.dataclass(frozen=True)
+class Sweep:
+    """Several evolutions, every algorithm x seed, trained together: one
+    population program per generation for all their children (sweep.py).
+
+    Every flag below --preset starts at the preset's value, as for evolve;
+    --algos and --seeds replace --algo and --seed.
+    """
+
+    preset: Literal["smoke", "quick", "paper"] = "smoke"
+    """smoke: minutes on a laptop CPU; quick: a CPU hour per run; paper: the paper's scale (GPU)."""
+    out: Path = Path("runs/sweep")
+    """Sweep directory (must not exist yet, or be empty): one run directory per algorithm and seed."""
+    algos: tuple[Literal["ega", "ga", "random", "nsga2"], ...] = ("ega", "ga", "random")
+    """Outer loops to compare (paper section 4.3: ega ga random)."""
+    seeds: tuple[int, ...] = (0, 1, 2)
+    resume: Path | None = None
+    """Continue the killed sweep in this directory, with its own configuration
+    (no other flag may be given but --episodes and --summary)."""
+    episodes: int = 256
+    """Fresh episodes on which each algorithm's best body flies its trained policy (0: none)."""
+    summary: Path | None = None
+    """Also merge the summary, under the environment's key, into this JSON file
+    (results/summary.json holds both environments)."""
+    config: Annotated[EvolveConfig, tyro.conf.arg(name="")] = named_preset("smoke")
+
+    def run(self) -> int:
+        from spacemod_mjx import evolve, policy_io, sweep
+
+        if self.episodes < 0:
+            raise UserError(f"--episodes must be at least 0, got {self.episodes}")
+        if self.summary is not None:
+            _check_output(self.summary)
+        try:
+            if self.resume is not None:
+                (base, algos, seeds), out = sweep.load(self.resume), self.resume
+            else:
+                base, algos, seeds, out = self.config, self.algos, self.seeds, self.out
+                sweep.plan(base, algos, seeds)
+                if out.is_dir() and any(out.iterdir()):
+                    raise UserError(f"{out}: already exists and is not empty; pass --resume {out} to continue it")
+                _make_output_dir(out)
+            states = sweep.run(base, algos, seeds, out, evolve.ppo_evaluator(base), resume=self.resume is not None)
+            written = sweep.plot(out, base, algos, seeds)
+            summary = sweep.summarize(out, states, base, algos, seeds, self.episodes)
+            written += sweep.write_summary(out, summary, self.summary)
+        except (evolve.RunError, policy_io.PolicyError) as e:
+            raise UserError(str(e)) from None
+        for algo, entry in summary[base.env].items():
+            best = [b for b in entry["final_best_fitness"] if b is not None]
+            line = f"{algo}: final best fitness {np.mean(best):.1f} (mean of {len(best)} seeds)" if best else \
+                f"{algo}: no finite fitness"
+            if entry.get("best_success_rate") is not None:
+                line += (f"; best body {entry['best_run']} id {entry['best_id']}: success "
+                         f"{entry['best_success_rate']:.1%} over {entry['eval_episodes']} episodes")
+            print(line)
+        print("wrote " + ", ".join(map(str, written)))
+        return 0
+
+
+def _preset_defaults(args: list[str], command: type, resume_flags: tuple[str, ...] = ()):
+    """The command's defaults for these flags: the named preset's config, so
+    that every other flag overrides the preset rather than a global default."""
     name = "smoke"
     for i, a in enumerate(args):
         if a == "--preset" and i + 1 < len(args):
@@ -261,11 +321,17 @@ def _evolve_defaults(args: list[str]) -> Evolve:
     if name not in PRESETS:
         raise UserError(f"--preset {name!r}: expected one of {', '.join(PRESETS)}")
     if "--resume" in args or any(a.startswith("--resume=") for a in args):
-        extra = [a for a in args if a.startswith("--") and a.split("=")[0] not in ("--resume", "--help", "-h")
+        allowed = ("--resume", "--help", "-h", *resume_flags)
+        extra = [a for a in args if a.startswith("--") and a.split("=")[0] not in allowed
                  and not a.startswith("--cluster.")]
         if extra:
             raise UserError(f"--resume takes the run's own configuration; drop {extra[0].split('=')[0]}")
-    return Evolve(preset=name, out=Path("runs") / name, config=named_preset(name))
+    if command is Sweep:
+        for flag in ("--algo", "--seed"):
+            if flag in args or any(a.startswith(flag + "=") for a in args):
+                raise UserError(f"{flag}: a sweep takes {flag}s (one or more)")
+    return command(preset=name, out=Path("runs") / (name if command is Evolve else f"sweep-{name}"),
+                   config=named_preset(name))
 
 
 @dataclasses.dataclass(frozen=True)
@@ -485,6 +551,7 @@ class Bench:
 
 COMMANDS = {
     "evolve": Evolve,
+    "sweep": Sweep,
     "validate": Validate,
     "export": Export,
     "simulate": Simulate,
@@ -517,7 +584,10 @@ def parse(args: list[str]):
     try:
         with contextlib.redirect_stderr(captured):
             if args[:1] == ["evolve"]:
-                return tyro.cli(Evolve, args=args[1:], default=_evolve_defaults(args[1:]), prog="spacemod evolve")
+                return tyro.cli(Evolve, args=args[1:], default=_preset_defaults(args[1:], Evolve), prog="spacemod evolve")
+            if args[:1] == ["sweep"]:
+                return tyro.cli(Sweep, args=args[1:], default=_preset_defaults(args[1:], Sweep, ("--episodes", "--summary")),
+                                prog="spacemod sweep")
             return tyro.extras.subcommand_cli_from_dict(COMMANDS, prog="spacemod", args=args)
     except SystemExit as e:
         if e.code in (0, None):
@@ -548,11 +618,11 @@ def main(argv: list[str] | None = None) -> int:
 
 def _resume_hint(args: list[str]) -> str:
     """'; resume with ...' for an evolution, whose run directory is whole."""
-    if args[:1] != ["evolve"]:
+    if args[:1] not in (["evolve"], ["sweep"]):
         return ""
     for flag in ("--resume", "--out"):
         if flag in args and args.index(flag) + 1 < len(args):
-            return f"; continue with: spacemod evolve --resume {args[args.index(flag) + 1]}"
+            return f"; continue with: spacemod {args[0]} --resume {args[args.index(flag) + 1]}"
     return ""
 
 

@@ -452,6 +452,8 @@ class FitnessConfig:
 
 ALGORITHMS = ("ega", "ga", "random", "nsga2")
 """Outer loops: the paper's elite GA, GA+PPO, Random+PPO (section 4.3) and NSGA-II."""
+ALGORITHM_NAMES = {"ega": "EGA", "ga": "GA+PPO", "random": "Random+PPO", "nsga2": "NSGA-II"}
+"""How figures name them (the paper's names)."""
 
 
 @dataclasses.dataclass(frozen=True)

@@ -95,31 +95,55 @@ def load_config(run: Path, formats: tuple[str, ...] = (RUN_FORMAT,)) -> EvolveCo
 
 
 def ppo_evaluator(cfg: EvolveConfig, log: Callable[[str], None] = print):
-    """The real inner loop: population PPO over the genomes, one compiled program."""
+    """The real inner loop: population PPO over the genomes, one compiled program.
+
+    The returned evaluator also has ``.many(requests)``, which trains the
+    genomes of several requests [(seed, genomes), ...] in one program (sweep.py);
+    each request's members get the keys they would get alone.
+    """
     from spacemod_mjx import ppo
 
-    def evaluate(seed: int, genomes: Sequence[G.Genome]) -> "Evaluation":
-        r = ppo.train(seed, list(genomes), cfg.env, cfg.ppo, cfg.task, cfg.physics, cfg.morphology, log=log,
+    configs = {"ppo": cfg.ppo, "task": cfg.task, "physics": cfg.physics, "morphology": cfg.morphology,
+               "genome": cfg.genome}
+    last = lambda a: np.array([row[np.isfinite(row)][-1] if np.isfinite(row).any() else np.nan for row in a])
+
+    def many(requests: Sequence[tuple[int, Sequence[G.Genome]]]) -> list[Evaluation]:
+        genomes = [g for _, gs in requests for g in gs]
+        keys = jnp.concatenate([ppo.member_keys(seed, len(gs)) for seed, gs in requests])
+        r = ppo.train(keys, genomes, cfg.env, cfg.ppo, cfg.task, cfg.physics, cfg.morphology, log=log,
                       shard=True)
-        last = lambda a: np.array([row[np.isfinite(row)][-1] if np.isfinite(row).any() else np.nan for row in a])
-        configs = {"ppo": cfg.ppo, "task": cfg.task, "physics": cfg.physics, "morphology": cfg.morphology,
-                   "genome": cfg.genome}
+        success, fuel = last(r.curves["success_rate"]), last(r.curves["fuel_used"])
+        out, start = [], 0
+        for _, gs in requests:
+            part = slice(start, start + len(gs))
+            out.append(Evaluation(F=np.asarray(r.F[part], np.float64), success_rate=success[part],
+                                  fuel_used=fuel[part], train_seconds=np.full(len(gs), r.wall / len(genomes)),
+                                  save=functools.partial(save, r, genomes, start), failed=np.asarray(r.failed[part], bool)))
+            start += len(gs)
+        return out
 
-        def save(folder: Path, ids: Sequence[int]) -> None:
-            from spacemod_mjx import policy_io
+    def save(r, genomes, start: int, folder: Path, ids: Sequence[int]) -> None:
+        from spacemod_mjx import policy_io
 
-            host = jax.device_get(r.members)
-            for i, ident in enumerate(ids):
-                take = lambda t: jax.tree_util.tree_map(lambda x: x[i], t)
-                policy_io.save_member(folder / str(ident), genomes[i], cfg.env, configs, take(host.params),
-                                      take(host.normalizer), float(r.F[i]), bool(r.failed[i]),
-                                      {k: v[i] for k, v in r.curves.items()})
+        host = jax.device_get(r.members)
+        for j, ident in enumerate(ids):
+            i = start + j
+            take = lambda t: jax.tree_util.tree_map(lambda x: x[i], t)
+            policy_io.save_member(folder / str(ident), genomes[i], cfg.env, configs, take(host.params),
+                                  take(host.normalizer), float(r.F[i]), bool(r.failed[i]),
+                                  {k: v[i] for k, v in r.curves.items()})
 
-        return Evaluation(F=np.asarray(r.F, np.float64), success_rate=last(r.curves["success_rate"]),
-                          fuel_used=last(r.curves["fuel_used"]),
-                          train_seconds=np.full(len(genomes), r.wall / len(genomes)), save=save,
-                          failed=np.asarray(r.failed, bool))
+    def evaluate(seed: int, genomes: Sequence[G.Genome]) -> "Evaluation":
+        return many([(seed, genomes)])[0]
+
+    evaluate.many = many
     return evaluate
+
+
+def evaluate_many(evaluator: "Evaluator", requests: Sequence[tuple[int, Sequence[G.Genome]]]) -> list["Evaluation"]:
+    """Evaluate several requests [(seed, genomes)], in one call where the evaluator can."""
+    many = getattr(evaluator, "many", None)
+    return many(requests) if many is not None else [evaluator(seed, gs) for seed, gs in requests]
 
 
 @dataclasses.dataclass
@@ -181,19 +205,22 @@ def _score(genomes: Sequence[G.Genome], ev: Evaluation, cfg: EvolveConfig):
 _NUMBERS = ("F", "success_rate", "fuel_used")
 
 
-def _evaluate(genomes, ids, seed: int, evaluator: Evaluator, cfg: EvolveConfig, cache: dict,
-              policies: Path | None) -> Evaluation:
+def _evaluate(genomes, ids, seed: int, cfg: EvolveConfig, cache: dict, policies: Path | None):
     """Run the inner loop (reusing cached designs when ``dedupe`` is on) and
-    save the trained policies under ``policies/<id>/`` (unless None)."""
+    save the trained policies under ``policies/<id>/`` (unless None).
+
+    A generator: it yields its one request (seed, genomes to train) and is sent
+    the Evaluation; returns the Evaluation of all ``genomes``.
+    """
     if not cfg.dedupe:
-        ev = evaluator(seed, genomes)
+        ev = yield seed, genomes
         if ev.save is not None and policies is not None:
             ev.save(policies, [int(i) for i in ids])
         return ev
     keys = [canonical.canonical_hash(g) for g in genomes]
     todo = [i for i, k in enumerate(keys) if k not in cache]
     if todo:
-        fresh = evaluator(seed, [genomes[i] for i in todo])
+        fresh = yield seed, [genomes[i] for i in todo]
         if fresh.save is not None and policies is not None:
             fresh.save(policies, [int(ids[i]) for i in todo])
         for j, i in enumerate(todo):
@@ -455,6 +482,20 @@ def run(cfg: EvolveConfig, out, evaluator: Evaluator, resume: bool = False,
     (cluster.py): it runs the same generations and reads ``out`` to resume,
     but writes nothing.
     """
+    steps = generations(cfg, out, resume, log, write)
+    try:
+        request = next(steps)
+        while True:
+            request = steps.send(evaluator(*request))
+    except StopIteration as stop:
+        return stop.value
+
+
+def generations(cfg: EvolveConfig, out, resume: bool = False, log: Callable[[str], None] = print,
+                write: bool = True):
+    """:func:`run` as a generator: it yields each inner-loop request (seed,
+    genomes), is sent its Evaluation, and returns the final State. Several of
+    them advance in lockstep with their requests merged (sweep.py)."""
     out = Path(out)
     if resume:
         _check_resumable(out, cfg)
@@ -488,7 +529,7 @@ def run(cfg: EvolveConfig, out, evaluator: Evaluator, resume: bool = False,
         genomes = _unstack(jax.tree_util.tree_map(np.asarray, pop))
         ids = np.arange(cfg.population)
         log(f"generation 0/{cfg.generations}: training individuals {ids[0]}-{ids[-1]} at once")
-        ev = _evaluate(genomes, ids, cfg.seed * 1_000_003, evaluator, cfg, cache, policies)
+        ev = yield from _evaluate(genomes, ids, cfg.seed * 1_000_003, cfg, cache, policies)
         scores, metrics = _score(genomes, ev, cfg)
         _log_individuals(log, 0, ids, scores, ev)
         records = _records(0, ids, np.full((cfg.population, 2), -1), genomes, scores, metrics, ev)
@@ -509,7 +550,7 @@ def run(cfg: EvolveConfig, out, evaluator: Evaluator, resume: bool = False,
         kid_genomes = _unstack(jax.tree_util.tree_map(np.asarray, kids))
         kid_ids = state.next_id + np.arange(cfg.children)
         log(f"generation {g}/{cfg.generations}: training individuals {kid_ids[0]}-{kid_ids[-1]} at once")
-        ev = _evaluate(kid_genomes, kid_ids, cfg.seed * 1_000_003 + g, evaluator, cfg, cache, policies)
+        ev = yield from _evaluate(kid_genomes, kid_ids, cfg.seed * 1_000_003 + g, cfg, cache, policies)
         kid_scores, metrics = _score(kid_genomes, ev, cfg)
         _log_individuals(log, g, kid_ids, kid_scores, ev)
         parent_ids = np.where(np.asarray(parents) >= 0, state.ids[np.clip(np.asarray(parents), 0, None)], -1)

@@ -442,9 +442,36 @@ def member_keys(seed: int, p: int):
     return jnp.stack([jax.random.fold_in(base, i) for i in range(p)])
 
 
+@functools.lru_cache(maxsize=None)
+def varying_leaves(slots: int, morph, phys) -> tuple[str, ...]:
+    """The mjx.Model leaves that differ between bodies of ``slots`` modules,
+    found on a fixed probe of random bodies of every size.
+
+    :func:`population_setup` batches these even when one population happens
+    to agree on some of them: the set of batched leaves is part of the
+    compiled program (``cached_population``), so it must not change from one
+    generation's children to the next.
+    """
+    from spacemod_mjx import outer_loop
+    from spacemod_mjx.config import GenomeConfig
+
+    gcfg = GenomeConfig(max_modules=slots)
+    probe = []
+    for n, size in enumerate(sorted({2, 3, slots // 2, slots})):
+        pop, ok = jax.jit(outer_loop.initial_population, static_argnums=(1, 2, 3))(
+            jax.random.PRNGKey(n), 8, size, gcfg)
+        host = jax.tree_util.tree_map(np.asarray, pop)
+        probe += [jax.tree_util.tree_map(lambda x: x[i], host) for i in np.flatnonzero(np.asarray(ok))]
+    _, axes = mjcf.batch_models(probe, morph, phys)
+    flat = jax.tree_util.tree_flatten_with_path(axes, is_leaf=lambda x: x is None)[0]
+    return tuple(jax.tree_util.keystr(path, simple=True, separator=".") for path, ax in flat if ax == 0)
+
+
 def population_setup(genomes: Sequence, env_name: str, task, phys, morph):
     """Host helper: (env of member 0, batched models, in_axes, bodies [P]) for a list of genomes."""
-    models, in_axes = mjcf.batch_models(list(genomes), morph, phys)
+    genomes = list(genomes)
+    models, in_axes = mjcf.batch_models(genomes, morph, phys,
+                                        force=varying_leaves(genomes[0].max_modules, morph, phys))
     bodies = jax.tree_util.tree_map(lambda *x: jnp.stack(x), *[
         physics.body_from_genome(jax.tree_util.tree_map(jnp.asarray, g), morph, phys) for g in genomes])
     env = pursuit.make(env_name, mjcf.model_slice(models, in_axes, 0),
@@ -497,10 +524,13 @@ class Result:
     wall: float
 
 
-def train(key_seed: int, genomes: Sequence, env_name: str, cfg: PPOConfig, task, phys, morph,
+def train(key_seed, genomes: Sequence, env_name: str, cfg: PPOConfig, task, phys, morph,
           log: Callable[[str], None] | None = print, shard: bool = False, bodies_override=None,
           on_chunk: Callable[[int, Member], None] | None = None) -> Result:
     """Train one policy per genome, all at once; print one progress line per chunk.
+
+    ``key_seed``: an int (member i's key is then ``member_keys(key_seed, P)[i]``)
+    or the members' keys [P, 2] themselves.
 
     ``on_chunk(updates_done, members)`` is called once before the first
     update and after every chunk.
@@ -513,7 +543,9 @@ def train(key_seed: int, genomes: Sequence, env_name: str, cfg: PPOConfig, task,
     if bodies_override is not None:
         bodies = bodies_override
     p = len(genomes)
-    keys = member_keys(key_seed, p)
+    keys = member_keys(key_seed, p) if np.ndim(key_seed) == 0 else jnp.asarray(key_seed)
+    if keys.shape[0] != p:
+        raise ValueError(f"{keys.shape[0]} member keys for {p} genomes")
     mesh = None
     if shard and jax.device_count() > 1 and p % jax.device_count() == 0:
         from jax.sharding import Mesh

@@ -29,6 +29,7 @@ from typing import Callable
 import numpy as np
 
 from spacemod_mjx import canonical, evolve, genome_json, meshes
+from spacemod_mjx.config import ALGORITHM_NAMES
 from spacemod_mjx.io import atomic_write_text, save_figure
 
 TOP = 10            # rows of the table of individuals
@@ -46,7 +47,7 @@ class Run:
 
     @property
     def label(self) -> str:
-        return self.cfg.algo
+        return ALGORITHM_NAMES[self.cfg.algo]
 
     def best(self, generation: int | None = None) -> dict:
         """The fittest record of the population after ``generation`` (default: the last)."""

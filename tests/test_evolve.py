@@ -256,3 +256,20 @@ def test_real_training_gives_the_same_records_twice(tmp_path):
     assert all(r["F"] is not None for r in records(tmp_path / "a"))
     timings = evolve.read_timings(tmp_path / "a")
     assert [t["generation"] for t in timings] == [0] and timings[0]["train_seconds"] > 0
+
+
+def test_merged_requests_train_with_their_own_keys():
+    """ppo_evaluator.many (sweeps) gives each request's members the keys they
+    would have alone, wherever the request sits in the merged population."""
+    from pathlib import Path
+
+    cfg = evolve.preset("smoke", generations=0)
+    ev = evolve.ppo_evaluator(cfg, log=None)
+    genomes = Path(__file__).parent.parent / "assets" / "genomes"
+    gs = [genome_json.load(genomes / n) for n in ("six_thrusters.json", "paper_fig1.json",
+                                                   "symmetric_cross.json", "six_thrusters.json")]
+    a = ev.many([(5, gs[:2]), (6, gs[2:])])
+    b = ev.many([(6, gs[2:]), (5, gs[:2])])
+    np.testing.assert_array_equal(a[0].F, b[1].F)
+    np.testing.assert_array_equal(a[1].F, b[0].F)
+    assert np.isfinite(a[0].F).all()

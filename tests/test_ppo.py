@@ -136,6 +136,10 @@ def test_one_compiled_program_serves_other_bodies():
     assert leaves_equal(want.params, got.params) and leaves_equal(want.ring, got.ring)
     # ppo.train finds the program by its configuration, not by the bodies.
     assert ppo.cached_population(env_r, in_axes_r, CFG, CFG.updates_per_chunk) is pop
+    # Bodies that happen to agree on leaves that bodies in general do not
+    # (here four copies of one) are batched the same way, for the same program.
+    same = ppo.population_setup([gs[1]] * 4, "feenv", TaskConfig(), PhysicsConfig(), MorphologyConfig())
+    assert flat(same[2]) == flat(in_axes)
 
 
 def test_ring_buffer_keeps_the_last_100_in_order():

@@ -1,0 +1,212 @@
+"""``spacemod sweep``: several evolutions (algorithms x seeds) trained together.
+
+On an accelerator the PPO step is bound by the latency of its kernels, not by
+their arithmetic (BENCHMARKS.md), so training the children of nine runs in one
+population program costs little more than training one run's. A sweep
+advances its runs in lockstep, one generation each per step, and trains all
+their children in one call of the inner loop; each member gets the key it
+would get in a run of its own, so a run's records do not depend on which
+other runs shared its program (up to floating-point round-off of the wider
+batch).
+
+SWEEP/
+  sweep.json        format, the base configuration, the algorithms and the seeds
+  <algo>-seed<k>/   one ordinary run directory per run (spacemod report reads
+                    it; spacemod evolve --resume continues it alone)
+  summary.json      per algorithm, over the seeds: final best and mean fitness;
+                    the best body's policy on fresh episodes (written at the end)
+  plots/            fitness_<env>.png (the first algorithm, seed spread) and
+                    frameworks_<env>.png (every algorithm, paper Fig. 12)
+
+What the runs share (environment, PPO, task, physics, morphology, sizes) is
+one compiled program; only the algorithm and the seed differ.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+from pathlib import Path
+from typing import Callable, Sequence
+
+import numpy as np
+
+from spacemod_mjx import evolve
+from spacemod_mjx.config import ALGORITHM_NAMES, ALGORITHMS, EvolveConfig
+from spacemod_mjx.io import atomic_write_text
+
+SWEEP_FORMAT = "spacemod-sweep/1"
+
+
+def run_name(algo: str, seed: int) -> str:
+    return f"{algo}-seed{seed}"
+
+
+def plan(base: EvolveConfig, algos: Sequence[str], seeds: Sequence[int]) -> dict[str, EvolveConfig]:
+    """The runs of a sweep: name -> config, algorithm-major."""
+    if not algos or not seeds:
+        raise evolve.RunError("a sweep needs at least one algorithm and one seed")
+    for a in algos:
+        if a not in ALGORITHMS:
+            raise evolve.RunError(f"unknown algorithm {a!r} (expected one of {', '.join(ALGORITHMS)})")
+    for what, items in (("algorithm", algos), ("seed", seeds)):
+        if len(set(items)) != len(items):
+            raise evolve.RunError(f"a {what} is given twice: {', '.join(map(str, items))}")
+    return {run_name(a, s): dataclasses.replace(base, algo=a, seed=int(s)) for a in algos for s in seeds}
+
+
+def lockstep(steppers: dict[str, object], evaluator: evolve.Evaluator) -> dict[str, evolve.State]:
+    """Drive :func:`evolve.generations` generators together: at each step every
+    unfinished run's request goes into one :func:`evolve.evaluate_many` call.
+    Returns each run's final State."""
+    pending, final = {}, {}
+
+    def advance(name, value=None):
+        try:
+            pending[name] = steppers[name].send(value)
+        except StopIteration as stop:
+            pending.pop(name, None)
+            final[name] = stop.value
+
+    for name in steppers:
+        advance(name)
+    while pending:
+        names = list(pending)
+        for name, ev in zip(names, evolve.evaluate_many(evaluator, [pending[n] for n in names])):
+            advance(name, ev)
+    return final
+
+
+def _sweep_json(base: EvolveConfig, algos, seeds) -> dict:
+    return {"format": SWEEP_FORMAT, "algos": list(algos), "seeds": [int(s) for s in seeds],
+            "base": evolve.resolved_config(base)}
+
+
+def load(out: Path) -> tuple[EvolveConfig, list[str], list[int]]:
+    """(base config, algorithms, seeds) of a sweep directory, or RunError."""
+    path = Path(out) / "sweep.json"
+    if not path.is_file():
+        raise evolve.RunError(f"{out}: not a sweep directory (no sweep.json)")
+    try:
+        saved = json.loads(path.read_text())
+    except json.JSONDecodeError:
+        raise evolve.RunError(f"{path}: corrupted (not JSON)") from None
+    if not isinstance(saved, dict) or saved.get("format") != SWEEP_FORMAT:
+        found = saved.get("format") if isinstance(saved, dict) else None
+        raise evolve.RunError(f"{out}: made by another version of spacemod (format {found!r}, "
+                              f"expected {SWEEP_FORMAT!r})")
+    try:
+        base = evolve.config_from_dict(saved["base"]["config"])
+        return base, [str(a) for a in saved["algos"]], [int(s) for s in saved["seeds"]]
+    except (KeyError, TypeError, ValueError) as e:
+        raise evolve.RunError(f"{path}: unusable ({e})") from None
+
+
+def run(base: EvolveConfig, algos: Sequence[str], seeds: Sequence[int], out, evaluator: evolve.Evaluator,
+        resume: bool = False, log: Callable[[str], None] = print) -> dict[str, evolve.State]:
+    """Run (or resume) every (algorithm, seed) of a sweep into ``out``; returns name -> final State."""
+    out = Path(out)
+    runs = plan(base, algos, seeds)
+    if resume:
+        saved = load(out)
+        if saved != (base, list(algos), [int(s) for s in seeds]):
+            raise evolve.RunError(f"{out}: was made with another configuration, algorithms or seeds")
+    else:
+        if out.exists() and any(out.iterdir()):
+            raise evolve.RunError(f"{out}: already exists and is not empty; pass --resume to continue it")
+        out.mkdir(parents=True, exist_ok=True)
+        atomic_write_text(out / "sweep.json", json.dumps(_sweep_json(base, algos, seeds), indent=1, sort_keys=True))
+    log(f"sweep of {len(runs)} runs ({', '.join(algos)} x seeds {', '.join(map(str, seeds))}) in {out}")
+    steppers = {}
+    for name, cfg in runs.items():
+        # A run the sweep was killed before starting has no config.json yet.
+        started = (out / name / "config.json").is_file()
+        steppers[name] = evolve.generations(cfg, out / name, resume=resume and started,
+                                            log=lambda line, name=name: log(f"[{name}] {line}"))
+    return lockstep(steppers, evaluator)
+
+
+# ----------------------------------------------------------------------------
+# What a sweep found
+# ----------------------------------------------------------------------------
+
+def summarize(out, states: dict[str, evolve.State], base: EvolveConfig, algos: Sequence[str],
+              seeds: Sequence[int], episodes: int = 256, eval_seed: int = 0) -> dict:
+    """{env: {algo: {...}}}: per seed the final population's best and mean
+    fitness; of the best body over the seeds, its run and id and its trained
+    policy's success rate and fuel on ``episodes`` fresh episodes."""
+    out = Path(out)
+    result = {}
+    for algo in algos:
+        names = [run_name(algo, s) for s in seeds]
+        stats = [evolve.best_and_mean(states[n].scores.fitness) for n in names]
+        entry = {"seeds": [int(s) for s in seeds],
+                 "final_best_fitness": [_num(b) for b, _ in stats],
+                 "final_mean_fitness": [_num(m) for _, m in stats]}
+        finite = [i for i, (b, _) in enumerate(stats) if np.isfinite(b)]
+        if finite and episodes > 0:
+            i = max(finite, key=lambda k: stats[k][0])
+            name = names[i]
+            state = states[name]
+            ident = int(state.ids[int(np.nanargmax(np.where(np.isfinite(state.scores.fitness),
+                                                             state.scores.fitness, -np.inf)))])
+            entry.update(best_run=name, best_id=ident, **_policy_outcome(out / name / "best" / "policy",
+                                                                          episodes, eval_seed))
+        result[algo] = entry
+    return {base.env: result}
+
+
+def _num(x: float) -> float | None:
+    return float(x) if np.isfinite(x) else None
+
+
+def _policy_outcome(policy: Path, episodes: int, seed: int) -> dict:
+    from spacemod_mjx import policy_io
+    from spacemod_mjx.envs import pursuit
+
+    if not (policy / "policy.json").is_file():
+        return {"best_success_rate": None, "best_fuel_used": None, "eval_episodes": 0}
+    g, conf, act = policy_io.load_policy(policy)
+    env = pursuit.for_genome(conf["env"], g, conf["task"], conf["physics"], conf["morphology"])
+    r = policy_io.evaluate(env, act, episodes, seed)
+    return {"best_success_rate": r["success_rate"], "best_fuel_used": r["mean_fuel_used"],
+            "best_capture_time": r["mean_capture_time"], "eval_episodes": episodes, "eval_seed": seed}
+
+
+def write_summary(out, summary: dict, merge_into: Path | None = None) -> list[Path]:
+    """SWEEP/summary.json, and the same entries merged (by environment) into
+    ``merge_into``, which may hold other environments' results already."""
+    out = Path(out)
+    text = lambda d: json.dumps(d, indent=1, sort_keys=True) + "\n"
+    atomic_write_text(out / "summary.json", text(summary))
+    written = [out / "summary.json"]
+    if merge_into is not None:
+        merged = {}
+        if Path(merge_into).is_file():
+            try:
+                merged = json.loads(Path(merge_into).read_text())
+            except json.JSONDecodeError:
+                raise evolve.RunError(f"{merge_into}: corrupted (not JSON); not overwriting it") from None
+        atomic_write_text(merge_into, text({**merged, **summary}))
+        written.append(Path(merge_into))
+    return written
+
+
+def plot(out, base: EvolveConfig, algos: Sequence[str], seeds: Sequence[int]) -> list[Path]:
+    """SWEEP/plots/fitness_<env>.png (the first algorithm's seeds) and, with
+    several algorithms, frameworks_<env>.png."""
+    from spacemod_mjx import report
+
+    out = Path(out)
+    runs = {a: [report.load(out / run_name(a, s)) for s in seeds] for a in algos}
+    env = base.env
+    written = [out / "plots" / f"fitness_{env}.png"]
+    (out / "plots").mkdir(exist_ok=True)
+    first = algos[0]
+    name = ALGORITHM_NAMES[first]
+    report.plot_frameworks(runs[first], written[0], [name] * len(seeds), f"{env}: {name}, {len(seeds)} seed(s)")
+    if len(algos) > 1:
+        written.append(out / "plots" / f"frameworks_{env}.png")
+        every = [r for a in algos for r in runs[a]]
+        report.plot_frameworks(every, written[1], None, f"{env}: {len(seeds)} seed(s) each")
+    return written

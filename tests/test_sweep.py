@@ -1,0 +1,104 @@
+"""Sweeps: several evolutions in lockstep, their inner loops merged."""
+
+import dataclasses
+import json
+
+import numpy as np
+import pytest
+
+from spacemod_mjx import evolve, sweep
+from spacemod_mjx.cli import main
+
+BASE = evolve.EvolveConfig(algo="ega", env="feenv", population=8, children=4, generations=2, n_init=6)
+ALGOS, SEEDS = ("ega", "random"), (1, 2)
+
+
+class Merging:
+    """A standin evaluator that also takes several requests at once, and counts the calls."""
+
+    def __init__(self, crash_after=None):
+        self.calls, self.crash_after = [], crash_after
+
+    def __call__(self, seed, genomes):
+        return evolve.standin_evaluator(seed, genomes)
+
+    def many(self, requests):
+        if self.crash_after is not None and len(self.calls) == self.crash_after:
+            raise RuntimeError("killed")
+        self.calls.append([len(gs) for _, gs in requests])
+        return [evolve.standin_evaluator(seed, gs) for seed, gs in requests]
+
+
+def quiet(_):
+    pass
+
+
+def test_sweep_runs_are_the_runs_alone_with_one_inner_loop_call_per_generation(tmp_path):
+    ev = Merging()
+    states = sweep.run(BASE, ALGOS, SEEDS, tmp_path / "s", ev, log=quiet)
+    # Generation 0 trains every run's population at once, then every run's children.
+    assert ev.calls == [[8] * 4] + [[4] * 4] * BASE.generations
+    for algo in ALGOS:
+        for seed in SEEDS:
+            name = sweep.run_name(algo, seed)
+            alone = tmp_path / f"alone-{name}"
+            evolve.run(dataclasses.replace(BASE, algo=algo, seed=seed), alone, evolve.standin_evaluator, log=quiet)
+            assert (tmp_path / "s" / name / "generations.jsonl").read_bytes() == \
+                (alone / "generations.jsonl").read_bytes()
+            assert states[name].generation == BASE.generations
+    assert json.loads((tmp_path / "s" / "sweep.json").read_text())["seeds"] == list(SEEDS)
+
+
+def test_killed_sweep_resumes_to_the_same_records(tmp_path):
+    whole = tmp_path / "whole"
+    sweep.run(BASE, ALGOS, SEEDS, whole, Merging(), log=quiet)
+    cut = tmp_path / "cut"
+    with pytest.raises(RuntimeError):
+        sweep.run(BASE, ALGOS, SEEDS, cut, Merging(crash_after=2), log=quiet)
+    base, algos, seeds = sweep.load(cut)
+    sweep.run(base, algos, seeds, cut, Merging(), resume=True, log=quiet)
+    for name in sweep.plan(BASE, ALGOS, SEEDS):
+        assert (cut / name / "generations.jsonl").read_bytes() == (whole / name / "generations.jsonl").read_bytes()
+    # Resuming a finished sweep trains nothing.
+    ev = Merging()
+    sweep.run(base, algos, seeds, cut, ev, resume=True, log=quiet)
+    assert ev.calls == []
+
+
+def test_summary_and_figures(tmp_path):
+    out = tmp_path / "s"
+    states = sweep.run(BASE, ALGOS, SEEDS, out, Merging(), log=quiet)
+    summary = sweep.summarize(out, states, BASE, ALGOS, SEEDS, episodes=0)
+    for algo in ALGOS:
+        entry = summary["feenv"][algo]
+        best = [evolve.best_and_mean(states[sweep.run_name(algo, s)].scores.fitness)[0] for s in SEEDS]
+        assert entry["final_best_fitness"] == pytest.approx(best)
+        assert all(m <= b for m, b in zip(entry["final_mean_fitness"], entry["final_best_fitness"]))
+    results = tmp_path / "results.json"
+    results.write_text(json.dumps({"meenv": {"ega": {"final_best_fitness": [1.0]}}}))
+    sweep.write_summary(out, summary, results)
+    merged = json.loads(results.read_text())
+    assert set(merged) == {"meenv", "feenv"} and merged["feenv"] == json.loads((out / "summary.json").read_text())["feenv"]
+    for path in sweep.plot(out, BASE, ALGOS, SEEDS):
+        assert path.stat().st_size > 10_000
+
+
+@pytest.mark.parametrize("args, message", [
+    (["--algos", "ega", "ega"], "given twice"),
+    (["--seed", "3"], "--seed: a sweep takes --seeds"),
+    (["--algos", "nope"], "nope"),
+    (["--resume", "X", "--generations", "3"], "drop --generations"),
+])
+def test_bad_sweep_flags_are_one_line_errors(tmp_path, capsys, args, message):
+    args = [a.replace("X", str(tmp_path)) for a in args]
+    assert main(["sweep", "--out", str(tmp_path / "o"), *args] if "--resume" not in args else ["sweep", *args]) == 2
+    err = capsys.readouterr().err
+    assert message in err and len(err.strip().splitlines()) == 1
+
+
+def test_resume_of_something_else_is_a_one_line_error(tmp_path, capsys):
+    (tmp_path / "sweep.json").write_text(json.dumps({"format": "spacemod-sweep/0"}))
+    assert main(["sweep", "--resume", str(tmp_path)]) == 2
+    assert "another version" in capsys.readouterr().err
+    assert main(["sweep", "--resume", str(tmp_path / "none")]) == 2
+    assert "not a sweep directory" in capsys.readouterr().err
