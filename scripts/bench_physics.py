@@ -1,12 +1,31 @@
 """Physics throughput: random-action rollouts of P random bodies x N envs.
 
     python scripts/bench_physics.py --population 16 --envs 2048 --steps 20
+    python scripts/bench_physics.py --population 4 --envs 64 --steps 20 --set burn_substeps=5
+
+``--set FIELD=VALUE`` (repeatable) changes a field of PhysicsConfig, to see
+what one part of the step costs.
 """
 
 import argparse
+import dataclasses
 import json
 
 from spacemod_mjx.benchmarks import env_throughput
+from spacemod_mjx.config import PhysicsConfig
+
+
+def physics_config(settings: list[str]) -> PhysicsConfig:
+    default = PhysicsConfig()
+    changes = {}
+    for item in settings:
+        name, sep, value = item.partition("=")
+        if not sep or not hasattr(default, name):
+            raise SystemExit(f"--set {item!r}: expected FIELD=VALUE with a field of PhysicsConfig")
+        kind = type(getattr(default, name))
+        changes[name] = value.lower() in ("1", "true", "yes") if kind is bool else kind(value)
+    return dataclasses.replace(default, **changes)
+
 
 if __name__ == "__main__":
     p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
@@ -15,5 +34,6 @@ if __name__ == "__main__":
     p.add_argument("--steps", type=int, default=10)
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--repeats", type=int, default=2)
+    p.add_argument("--set", action="append", default=[], metavar="FIELD=VALUE")
     a = p.parse_args()
-    print(json.dumps(env_throughput(a.population, a.envs, a.steps, a.seed, a.repeats)))
+    print(json.dumps(env_throughput(a.population, a.envs, a.steps, a.seed, a.repeats, phys=physics_config(a.set))))

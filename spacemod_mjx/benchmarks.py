@@ -12,7 +12,6 @@ import jax.numpy as jnp
 import numpy as np
 
 from spacemod_mjx import evolve, mjcf, operators, physics, rollout, scenario
-from spacemod_mjx._mjx import mjx
 from spacemod_mjx.config import GenomeConfig, MorphologyConfig, PhysicsConfig, PPOConfig, TaskConfig
 
 
@@ -34,15 +33,14 @@ def random_genome_list(key, population: int, cfg: GenomeConfig = GenomeConfig())
 
 def build(population: int, seed: int = 0, phys: PhysicsConfig = PhysicsConfig(),
           morph: MorphologyConfig = MorphologyConfig()):
-    """(genomes, batched mjx.Model, in_axes, Body[P], one mjx.Data)."""
+    """(genomes, batched mjx.Model, in_axes, Body[P])."""
     genomes = random_bodies(jax.random.PRNGKey(seed), population)
     model, in_axes = mjcf.batch_models(genomes, morph, phys)
     bodies = jax.vmap(lambda g: physics.body_from_genome(g, morph, phys))(genomes)
-    data = mjx.make_data(mjcf.model_slice(model, in_axes, 0))
-    return genomes, model, in_axes, bodies, data
+    return genomes, model, in_axes, bodies
 
 
-def rollout_fn(in_axes, data, phys: PhysicsConfig, fleeing: bool, steps: int):
+def rollout_fn(in_axes, phys: PhysicsConfig, fleeing: bool, steps: int):
     """jit: (keys [P, N], model, bodies) -> (final rho [P, N, 3], all finite [P, N]).
 
     Nothing is recorded per step, so long stress runs (10^4 steps) fit in memory;
@@ -50,11 +48,11 @@ def rollout_fn(in_axes, data, phys: PhysicsConfig, fleeing: bool, steps: int):
     """
     def one_env(key, model, body):
         k0, k1 = jax.random.split(key)
-        state = scenario.initial_state(k0, data, phys)
+        state = scenario.initial_state(k0, model, phys)
 
         def one(carry, k):
             state, finite = carry
-            state, _ = physics.control_step(model, body, phys, fleeing, state,
+            state, _ = physics.control_step(body, phys, fleeing, state,
                                             rollout.random_policy(k, state))
             ok = jnp.all(jnp.stack([jnp.all(jnp.isfinite(x)) for x in jax.tree_util.tree_leaves(state)]))
             return (state, finite & ok), None
@@ -69,8 +67,8 @@ def rollout_fn(in_axes, data, phys: PhysicsConfig, fleeing: bool, steps: int):
 def env_throughput(population: int, envs: int, steps: int, seed: int = 0, repeats: int = 2,
                    phys: PhysicsConfig = PhysicsConfig(), fleeing: bool = True) -> dict:
     """Random-action env steps per second at P x N, after compilation."""
-    _, model, in_axes, bodies, data = build(population, seed, phys)
-    fn = rollout_fn(in_axes, data, phys, fleeing, steps)
+    _, model, in_axes, bodies = build(population, seed, phys)
+    fn = rollout_fn(in_axes, phys, fleeing, steps)
     keys = jax.random.split(jax.random.PRNGKey(seed + 1), population * envs).reshape(population, envs, -1)
     t0 = time.perf_counter()
     rho, finite = fn(keys, model, bodies)

@@ -1,12 +1,15 @@
 """One control interval of the pursuer and evader: burn, then coast.
 
 Who computes what, and why:
-- MJX holds the robot (the padded template of ``mjcf.py``) and computes, at
-  every substep, the generalised forces of its thruster and wheel actuators:
-  the net force and the torque r x F of every off-centre nozzle, from the real
-  site geometry. The robot's free joint is pinned at the origin with zero
-  linear velocity before each call, so MJX never sees a large coordinate (the
-  floating origin and Galilean boost of DESIGN.md, applied at every substep).
+- MJX holds the robot (the padded template of ``mjcf.py``) and computes the
+  generalised forces of its thruster and wheel actuators: the net force and
+  the torque r x F of every off-centre nozzle, from the real site geometry.
+  Those forces are linear in the actuator inputs, and in body axes they do not
+  depend on the attitude, so one batched MJX forward pass per episode (one
+  lane per actuator, :func:`actuator_wrench`) gives the wrench matrix that a
+  call at every burn substep would recompute. The robot's free joint is
+  pinned at the origin with zero velocity for that call, so MJX never sees a
+  large coordinate (the floating origin and Galilean boost of DESIGN.md).
 - Translation is integrated outside MJX, relative to a circular reference
   orbit, with the float32-safe RK4/Encke scheme of ``orbit.py``.
 - Rotation is integrated with the splitting of ``attitude.py``, which stays
@@ -85,8 +88,8 @@ class SimState:
     (identity: body axes along the frame's axes; see :func:`attitude_target`).
     impulse: [] N s of propellant impulse spent.
     evader_impulse: [] N s the evader has spent.
-    data: mjx.Data of the robot template (only its actuator inputs and the
-    attitude matter; its translation is pinned at the origin).
+    wrench: [6, A] the robot's force and torque in body axes per unit input
+    of each actuator (:func:`actuator_wrench` of its model).
     """
 
     steps: jax.Array
@@ -98,7 +101,7 @@ class SimState:
     q_target: jax.Array
     impulse: jax.Array
     evader_impulse: jax.Array
-    data: mjx.Data
+    wrench: jax.Array
 
 
 @struct.dataclass
@@ -179,10 +182,22 @@ def throttles(body: Body, q, demand, frame=None):
     return jnp.clip(attitude.mv(body.push, d_body), 0.0, 1.0)
 
 
-def _pin(data: mjx.Data, q, w, ctrl) -> mjx.Data:
-    qpos = data.qpos.at[mjcf.ROBOT_QPOS].set(jnp.concatenate([jnp.zeros(3), q]))
-    qvel = data.qvel.at[mjcf.ROBOT_QVEL].set(jnp.concatenate([jnp.zeros(3), w]))
-    return data.replace(qpos=qpos, qvel=qvel, ctrl=ctrl)
+def actuator_wrench(model: mjx.Model) -> jax.Array:
+    """Force (N) and torque (N m) on the robot, both in body axes, per unit
+    input of each actuator: [6, A], thrusters first, then the wheels.
+
+    From MJX itself: ``qfrc_actuator`` of the free joint with one actuator on
+    at a time, at the identity attitude, where the joint's world-frame linear
+    dofs are body axes (its rotational dofs are body axes always). Each input
+    is set to the top of its control range, within which the force is linear.
+    """
+    data = mjx.make_data(model)
+    top = model.actuator_ctrlrange[:, 1]
+    pinned = data.replace(qpos=data.qpos.at[mjcf.ROBOT_QPOS].set(jnp.array([0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0])),
+                          qvel=data.qvel.at[mjcf.ROBOT_QVEL].set(0.0))
+    one = lambda ctrl: mjx.forward(model, pinned.replace(ctrl=ctrl)).qfrc_actuator[mjcf.ROBOT_QVEL]
+    per_input = jax.vmap(one)(jnp.diag(top)) / top[:, None]
+    return per_input.T.astype(jnp.float32)
 
 
 def _evader_thrust(state: SimState, phys: PhysicsConfig, h):
@@ -214,39 +229,37 @@ def _fuel_scale(body: Body, state: SimState, request):
     return jnp.where(request > 0, jnp.minimum(1.0, remaining / jnp.maximum(request, 1e-12)), 0.0)
 
 
-def _forces(model: mjx.Model, body: Body, phys: PhysicsConfig, state: SimState, t, h, demand, burning):
-    """Net force [3] (inertial, N), body torque [3] (N m), impulse spent [] (N s)
-    and the updated mjx.Data, for one substep of length h starting at t."""
+def _forces(body: Body, phys: PhysicsConfig, state: SimState, t, h, demand, burning):
+    """Net force [3] (inertial, N), body torque [3] (N m) and impulse spent [] (N s)
+    for one substep of length h starting at t."""
     if phys.dynamics == "paper":
         frame = guidance_frame(state.ref, t, phys)
         bound = jnp.maximum(body.axis_force[0::2], body.axis_force[1::2])
         force = jnp.where(burning, attitude.mv(frame.T, jnp.clip(demand, -1.0, 1.0) * bound), 0.0)
         request = jnp.linalg.norm(force) * h
         scale = _fuel_scale(body, state, request)
-        return force * scale, jnp.zeros(3), scale * request, state.data
+        return force * scale, jnp.zeros(3), scale * request
     q_t, rate_t = attitude_target(state, t, phys)
     wheels = _wheels(body, phys, state, q_t, rate_t, h)
     if not burning:
-        # Only the wheels act: their torque is the actuator input itself, so the
-        # coast needs no MJX call.
-        return jnp.zeros(3), wheels, 0.0, state.data
+        # Only the wheels act: their torque is the actuator input itself.
+        return jnp.zeros(3), wheels, 0.0
     u = throttles(body, state.q, demand, guidance_frame(state.ref, t, phys))
     error = jnp.linalg.norm(attitude.attitude_error(state.q, q_t))
     u = jnp.where(error > phys.thrust_inhibit_angle, 0.0, u)
     request = jnp.sum(u) * body.thrust * h
     scale = _fuel_scale(body, state, request)
-    data = mjx.forward(model, _pin(state.data, state.q, state.w, jnp.concatenate([u * scale, wheels])))
-    generalised = data.qfrc_actuator[mjcf.ROBOT_QVEL]
-    return generalised[:3], generalised[3:], scale * request, data
+    wrench = attitude.mv(state.wrench, jnp.concatenate([u * scale, wheels]))
+    return attitude.mv(attitude.quat_to_mat(state.q), wrench[:3]), wrench[3:], scale * request
 
 
-def _substep(model: mjx.Model, body: Body, phys: PhysicsConfig, fleeing: bool,
+def _substep(body: Body, phys: PhysicsConfig, fleeing: bool,
              state: SimState, t, h, demand, burning: bool):
     """Advance both bodies by h seconds. demand: [3]; burning: static bool.
 
     Returns (state, (impulse [], force * h [3] inertial, rate [])).
     """
-    force, torque, spent, data = _forces(model, body, phys, state, t, h, demand, burning)
+    force, torque, spent = _forces(body, phys, state, t, h, demand, burning)
     q, w = state.q, state.w
     if phys.dynamics != "paper":
         q, w = attitude.rotation_step(q, w, torque, body.moments, body.axes, h,
@@ -254,13 +267,13 @@ def _substep(model: mjx.Model, body: Body, phys: PhysicsConfig, fleeing: bool,
     a_e, spent_e = _evader_thrust(state, phys, h) if (burning and fleeing) else (jnp.zeros(3), 0.0)
     pursuer = _translate(state.ref, t, state.pursuer, force / body.mass, h, phys.gravity)
     evader = _translate(state.ref, t, state.evader, a_e, h, phys.gravity)
-    state = state.replace(pursuer=pursuer, evader=evader, q=q, w=w, data=data,
+    state = state.replace(pursuer=pursuer, evader=evader, q=q, w=w,
                           impulse=jnp.minimum(state.impulse + spent, body.impulse_budget),
                           evader_impulse=state.evader_impulse + spent_e)
     return state, (jnp.asarray(spent, jnp.float32), force * h, jnp.linalg.norm(w), separation(state))
 
 
-def control_step(model: mjx.Model, body: Body, phys: PhysicsConfig, fleeing: bool,
+def control_step(body: Body, phys: PhysicsConfig, fleeing: bool,
                  state: SimState, demand) -> tuple[SimState, StepInfo]:
     """One interval p: burn_time under ``demand`` ([3] in [-1, 1] along the
     guidance frame's axes, see :func:`throttles`), then coast.
@@ -275,7 +288,7 @@ def control_step(model: mjx.Model, body: Body, phys: PhysicsConfig, fleeing: boo
     def phase(state, n, h, start, burning):
         def one(state, j):
             t = start + j.astype(jnp.float32) * h
-            return _substep(model, body, phys, fleeing, state, t, h, demand, burning)
+            return _substep(body, phys, fleeing, state, t, h, demand, burning)
         return jax.lax.scan(one, state, jnp.arange(n))
 
     state, (imp_b, f_b, rate_b, d_b) = phase(state, phys.burn_substeps, h_burn, t0, True)

@@ -49,11 +49,11 @@ def _record(s: physics.SimState, max_rate=0.0) -> Record:
     return Record(s.steps, s.pursuer, s.evader, s.q, s.w, s.impulse, jnp.asarray(max_rate, jnp.float32))
 
 
-def rollout(key, model, body, phys: PhysicsConfig, fleeing: bool, state: physics.SimState,
+def rollout(key, body, phys: PhysicsConfig, fleeing: bool, state: physics.SimState,
             policy: Policy, n: int):
     """Run n control intervals. Returns (final state, Record stacked to [n+1, ...])."""
     def one(state, k):
-        state, info = physics.control_step(model, body, phys, fleeing, state, policy(k, state))
+        state, info = physics.control_step(body, phys, fleeing, state, policy(k, state))
         return state, _record(state, info.max_rate)
 
     final, rows = jax.lax.scan(one, state, jax.random.split(key, n))

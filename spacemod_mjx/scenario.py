@@ -41,9 +41,9 @@ def drift_free_velocity(ref: orbit.ReferenceOrbit, rho):
     return v_rot + jnp.cross(n * frame[2], rho)   # plus the frame's own rotation
 
 
-def initial_state(key, data: mjx.Data, phys: PhysicsConfig = PhysicsConfig(),
+def initial_state(key, model: mjx.Model, phys: PhysicsConfig = PhysicsConfig(),
                   distance: float = 50_000.0, velocity: str = "drift_free") -> SimState:
-    """A fresh episode: key first; ``data`` is the robot's ``mjx.make_data``."""
+    """A fresh episode of the robot ``model`` (its padded template): key first."""
     k_ref, k_dir = jax.random.split(key)
     ref = orbit.random_reference_orbit(k_ref, phys.orbit_radius)
     u = jax.random.normal(k_dir, (3,))
@@ -59,7 +59,7 @@ def initial_state(key, data: mjx.Data, phys: PhysicsConfig = PhysicsConfig(),
         pursuer=orbit.rel_state(rho, v), evader=orbit.rel_state(jnp.zeros(3), jnp.zeros(3)),
         q=IDENTITY, w=jnp.zeros(3), q_target=IDENTITY, impulse=jnp.array(0.0, jnp.float32),
         evader_impulse=jnp.array(0.0, jnp.float32),
-        data=data,
+        wrench=physics.actuator_wrench(model),
     )
     # The body starts on its attitude target, turning with it.
     q, rate = physics.attitude_target(state, 0.0, phys)

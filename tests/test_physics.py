@@ -41,9 +41,9 @@ def runner(phys: PhysicsConfig, n: int):
     model, in_axes, body, data = bodies()
 
     def run(key, m, b, demands):
-        state = scenario.initial_state(key, data, phys)
+        state = scenario.initial_state(key, m, phys)
         policy = lambda k, s: demands[jnp.minimum(s.steps, n - 1)]
-        return state, rollout.rollout(key, m, b, phys, False, state, policy, n)[1]
+        return state, rollout.rollout(key, b, phys, False, state, policy, n)[1]
 
     return jax.jit(jax.vmap(run, in_axes=(0, in_axes, 0, 0)))
 
@@ -123,6 +123,35 @@ def test_off_centre_thrust_gives_the_analytic_torque():
     assert impulse > 40.0
     momentum = np.asarray(mp.inertia) @ np.asarray(rec.w[2, 1])
     assert np.allclose(momentum, per_newton_second * impulse, rtol=1e-4, atol=1e-3)
+
+
+def test_wrench_matrix_is_what_mjx_computes_at_any_attitude():
+    """The step applies ``actuator_wrench`` (one MJX call per episode) instead
+    of an MJX forward pass per burn substep: at random attitudes, rates and
+    inputs, including wheel torques at saturation, it gives the same force
+    and torque as MJX itself, to float32 round-off."""
+    model, in_axes, body, data = bodies()
+    rng = np.random.default_rng(11)
+    n = model.actuator_ctrlrange.shape[-2]
+    quats = rng.normal(size=(3, 5, 4))
+    quats /= np.linalg.norm(quats, axis=-1, keepdims=True)
+    rates = rng.normal(scale=0.5, size=(3, 5, 3))
+    ctrl = np.concatenate([rng.uniform(0, 1, (3, 5, n - 3)), rng.uniform(-1, 1, (3, 5, 3))], -1)
+
+    def both(m, q, w, u):
+        top = m.actuator_ctrlrange[:, 1]
+        u = jnp.concatenate([u[:-3], u[-3:] * top[-3:]])   # wheels up to +-wheel_torque
+        d = data.replace(qpos=data.qpos.at[:7].set(jnp.concatenate([jnp.zeros(3), q])),
+                         qvel=data.qvel.at[:6].set(jnp.concatenate([jnp.zeros(3), w])), ctrl=u)
+        direct = mjx.forward(m, d).qfrc_actuator[:6]
+        wrench = attitude.mv(physics.actuator_wrench(m), u)
+        return direct, jnp.concatenate([attitude.mv(attitude.quat_to_mat(q), wrench[:3]), wrench[3:]])
+
+    per_body = jax.vmap(jax.vmap(both, in_axes=(None, 0, 0, 0)), in_axes=(in_axes, 0, 0, 0))
+    direct, ours = map(np.asarray, jax.jit(per_body)(model, jnp.asarray(quats, jnp.float32),
+                                                     jnp.asarray(rates, jnp.float32), jnp.asarray(ctrl, jnp.float32)))
+    assert np.abs(direct).max() > 10.0     # thrusters fire: tens of newtons
+    np.testing.assert_allclose(ours, direct, atol=2e-5 * np.abs(direct).max())
 
 
 def test_attitude_hold_symmetric_vs_lopsided():

@@ -117,7 +117,7 @@ class PursuitEnv(Env):
             rng, k_d = jax.random.split(rng)
             lo, hi = jnp.log(self.task.train_start_distance_min), jnp.log(self.task.start_distance)
             distance = jnp.exp(jax.random.uniform(k_d, minval=lo, maxval=hi))
-        sim = scenario.initial_state(rng, mjx.make_data(self.model), self.phys,
+        sim = scenario.initial_state(rng, self.model, self.phys,
                                      distance, self.task.start_velocity)
         zero = jnp.zeros((), jnp.float32)
         metrics = {"distance": physics.separation(sim), "fuel_used": zero, "success": zero,
@@ -127,7 +127,7 @@ class PursuitEnv(Env):
 
     def step(self, state: State, action: jax.Array) -> State:
         sim0 = state.pipeline_state
-        sim, info = physics.control_step(self.model, self.body, self.phys, self.fleeing, sim0,
+        sim, info = physics.control_step(self.body, self.phys, self.fleeing, sim0,
                                          self.demand(action))
         closest = self.closest_point(sim)       # shared by the reward and the observation
         outcome = self.outcome(sim0, sim, info, closest)
