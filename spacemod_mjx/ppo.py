@@ -533,21 +533,28 @@ def train(key_seed, genomes: Sequence, env_name: str, cfg: PPOConfig, task, phys
     or the members' keys [P, 2] themselves.
 
     ``on_chunk(updates_done, members)`` is called once before the first
-    update and after every chunk.
+    update and after every chunk (with any padding members, see ``shard``).
 
-    ``shard``: split the population over all devices when P is a multiple of their count.
+    ``shard``: split the population over all devices (padded to a multiple of
+    their count with copies of the last member, which the result leaves out).
 
     ``bodies_override`` replaces the bodies (tests use it to force a NaN member).
     """
-    env, models, in_axes, bodies = population_setup(genomes, env_name, task, phys, morph)
-    if bodies_override is not None:
-        bodies = bodies_override
     p = len(genomes)
     keys = member_keys(key_seed, p) if np.ndim(key_seed) == 0 else jnp.asarray(key_seed)
     if keys.shape[0] != p:
         raise ValueError(f"{keys.shape[0]} member keys for {p} genomes")
+    # Sharding needs P to be a multiple of the device count: pad with copies
+    # of the last member, trained alongside and dropped from the result.
+    pad = (-p) % jax.device_count() if shard and jax.device_count() > 1 and bodies_override is None else 0
+    if pad:
+        genomes = list(genomes) + [genomes[-1]] * pad
+        keys = jnp.concatenate([keys, jnp.repeat(keys[-1:], pad, axis=0)])
+    env, models, in_axes, bodies = population_setup(genomes, env_name, task, phys, morph)
+    if bodies_override is not None:
+        bodies = bodies_override
     mesh = None
-    if shard and jax.device_count() > 1 and p % jax.device_count() == 0:
+    if shard and jax.device_count() > 1 and (p + pad) % jax.device_count() == 0:
         from jax.sharding import Mesh
         mesh = Mesh(np.array(jax.devices()), ("pop",))
         keys, bodies = shard_population(keys, mesh=mesh), shard_population(bodies, mesh=mesh)
@@ -566,7 +573,7 @@ def train(key_seed, genomes: Sequence, env_name: str, cfg: PPOConfig, task, phys
         fn = pop.chunk if total - done >= chunk else pop_tail.chunk
         t0 = time.perf_counter()
         members, c = fn(members, models, bodies)
-        c = cluster.to_host(c)
+        c = jax.tree_util.tree_map(lambda x: x[:p], cluster.to_host(c))
         curves.append(c)
         done += c.loss.shape[1]
         if on_chunk:
@@ -577,15 +584,17 @@ def train(key_seed, genomes: Sequence, env_name: str, cfg: PPOConfig, task, phys
             with np.errstate(all="ignore"):
                 ret = np.nanmean(c.mean_return[:, -1]) if np.isfinite(c.mean_return[:, -1]).any() else np.nan
                 suc = np.nanmean(c.success_rate[:, -1]) if np.isfinite(c.success_rate[:, -1]).any() else np.nan
-            failed = int(cluster.to_host(members.failed).sum())
+            failed = int(cluster.to_host(members.failed)[:p].sum())
             log(f"update {done}/{total}  steps/member {done * cfg.steps_per_update}  {sps:,.0f} steps/s  "
                 f"return {ret:.1f}  success {suc:.2f}  F {np.nanmean(c.F[:, -1]) if np.isfinite(c.F[:, -1]).any() else float('nan'):.1f}"
                 f"  failed {failed}/{p}")
     joined = {f.name: np.concatenate([getattr(c, f.name) for c in curves], axis=1)
               for f in dataclasses.fields(Curve)}
-    F = cluster.to_host(fitness(members))
+    F = cluster.to_host(fitness(members))[:p]
     if jax.process_count() > 1:      # the members are spread over processes: gather them here
         members = cluster.to_host(members)
+    if pad:
+        members = jax.tree_util.tree_map(lambda x: x[:p], members)
     return Result(members=members, curves=joined, F=F, failed=cluster.to_host(members.failed),
                   wall=time.perf_counter() - start)
 

@@ -43,12 +43,13 @@ def member(tree, i):
 
 @pytest.fixture(scope="module")
 def sharded_run(tmp_path_factory):
-    """`spacemod train` of the four bodies on 4 forced host devices (started now, read last)."""
+    """`spacemod train` of three of the bodies on 4 forced host devices (padded
+    to four members to shard; started now, read last)."""
     out = tmp_path_factory.mktemp("sharded")
     env = {**os.environ, "XLA_FLAGS": "--xla_force_host_platform_device_count=4"}
     code = ("import sys, jax; assert jax.device_count() == 4; from spacemod_mjx import cli; "
             "sys.exit(cli.main(sys.argv[1:]))")
-    proc = subprocess.Popen([sys.executable, "-c", code, "train", *[str(GENOMES / n) for n in NAMES],
+    proc = subprocess.Popen([sys.executable, "-c", code, "train", *[str(GENOMES / n) for n in NAMES[:3]],
                              "--seed", str(SEED), "--out", str(out / "run"), *FLAGS],
                             env=env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
     yield proc, out / "run"
@@ -244,7 +245,8 @@ def test_sharded_cli_training_matches_unsharded(sharded_run):
     text, _ = proc.communicate(timeout=240)
     assert proc.returncode == 0, text[-2000:]
     m, _ = clean()
-    for i in range(4):
+    assert not (out / "member_3").exists()      # the padding member is not saved
+    for i in range(3):
         ck = policy_io.load_member(out / f"member_{i}")
         assert ck.env == "feenv" and ck.configs["ppo"] == CFG
         # Not bit-identical: the 4-device program is compiled differently (one
