@@ -100,6 +100,13 @@ def _make_output_dir(path: Path) -> None:
         raise UserError(f"{path}: cannot write there ({why})")
 
 
+def _new_run_dir(out: Path) -> None:
+    """Create the folder of a new run (or sweep), which must not hold one already."""
+    if out.is_dir() and any(out.iterdir()):
+        raise UserError(f"{out}: already exists and is not empty; pass --resume {out} to continue it")
+    _make_output_dir(out)
+
+
 def _trained_policy(path: Path, g, what) -> tuple[dict, object]:
     """(configs, act) of the checkpoint at ``path``, which must have been
     trained for genome ``g`` (``what`` names it in the error)."""
@@ -234,16 +241,14 @@ class Evolve:
             else:
                 cfg, out = self.config, self.out
                 if writer:
-                    if out.is_dir() and any(out.iterdir()):
-                        raise UserError(f"{out}: already exists and is not empty; pass --resume {out} to continue it")
-                    _make_output_dir(out)
+                    _new_run_dir(out)
             state = evolve.run(cfg, out, evolve.ppo_evaluator(cfg, log), resume=self.resume is not None, log=log,
                                write=writer)
         except evolve.RunError as e:
             raise UserError(str(e)) from None
         if not writer:
             return 0
-        best = int(np.argmax(np.where(np.isfinite(state.scores.fitness), state.scores.fitness, -np.inf)))
+        best = evolve.best_index(state.scores.fitness)
         print(f"done: best fitness {state.scores.fitness[best]:.1f} (id {int(state.ids[best])}); "
               f"{out}/best/genome.json and {out}/best/robot.xml")
         return 0
@@ -288,9 +293,7 @@ class Sweep:
             else:
                 base, algos, seeds, out = self.config, self.algos, self.seeds, self.out
                 sweep.plan(base, algos, seeds)
-                if out.is_dir() and any(out.iterdir()):
-                    raise UserError(f"{out}: already exists and is not empty; pass --resume {out} to continue it")
-                _make_output_dir(out)
+                _new_run_dir(out)
             states = sweep.run(base, algos, seeds, out, evolve.ppo_evaluator(base), resume=self.resume is not None)
             written = sweep.plot(out, base, algos, seeds)
             summary = sweep.summarize(out, states, base, algos, seeds, self.episodes)
@@ -309,9 +312,12 @@ class Sweep:
         return 0
 
 
-def _preset_defaults(args: list[str], command: type, resume_flags: tuple[str, ...] = ()):
+def _preset_defaults(args: list[str], command: type, out: str = "{}", resume_flags: tuple[str, ...] = (),
+                     replaced: tuple[str, ...] = ()):
     """The command's defaults for these flags: the named preset's config, so
-    that every other flag overrides the preset rather than a global default."""
+    that every other flag overrides the preset rather than a global default.
+    ``out``: the default folder under runs/ ({} is the preset); ``replaced``:
+    config flags the command takes in plural form instead (--seed: --seeds)."""
     name = "smoke"
     for i, a in enumerate(args):
         if a == "--preset" and i + 1 < len(args):
@@ -326,12 +332,10 @@ def _preset_defaults(args: list[str], command: type, resume_flags: tuple[str, ..
                  and not a.startswith("--cluster.")]
         if extra:
             raise UserError(f"--resume takes the run's own configuration; drop {extra[0].split('=')[0]}")
-    if command is Sweep:
-        for flag in ("--algo", "--seed"):
-            if flag in args or any(a.startswith(flag + "=") for a in args):
-                raise UserError(f"{flag}: a sweep takes {flag}s (one or more)")
-    return command(preset=name, out=Path("runs") / (name if command is Evolve else f"sweep-{name}"),
-                   config=named_preset(name))
+    for flag in replaced:
+        if flag in args or any(a.startswith(flag + "=") for a in args):
+            raise UserError(f"{flag}: a {command.__name__.lower()} takes {flag}s (one or more)")
+    return command(preset=name, out=Path("runs") / out.format(name), config=named_preset(name))
 
 
 @dataclasses.dataclass(frozen=True)
@@ -586,8 +590,9 @@ def parse(args: list[str]):
             if args[:1] == ["evolve"]:
                 return tyro.cli(Evolve, args=args[1:], default=_preset_defaults(args[1:], Evolve), prog="spacemod evolve")
             if args[:1] == ["sweep"]:
-                return tyro.cli(Sweep, args=args[1:], default=_preset_defaults(args[1:], Sweep, ("--episodes", "--summary")),
-                                prog="spacemod sweep")
+                defaults = _preset_defaults(args[1:], Sweep, "sweep-{}", ("--episodes", "--summary"),
+                                            ("--algo", "--seed"))
+                return tyro.cli(Sweep, args=args[1:], default=defaults, prog="spacemod sweep")
             return tyro.extras.subcommand_cli_from_dict(COMMANDS, prog="spacemod", args=args)
     except SystemExit as e:
         if e.code in (0, None):

@@ -113,24 +113,26 @@ def ppo_evaluator(cfg: EvolveConfig, log: Callable[[str], None] = print):
         r = ppo.train(keys, genomes, cfg.env, cfg.ppo, cfg.task, cfg.physics, cfg.morphology, log=log,
                       shard=True)
         success, fuel = last(r.curves["success_rate"]), last(r.curves["fuel_used"])
+        host = functools.cache(lambda: jax.device_get(r.members))   # once, for every request's save
         out, start = [], 0
         for _, gs in requests:
             part = slice(start, start + len(gs))
             out.append(Evaluation(F=np.asarray(r.F[part], np.float64), success_rate=success[part],
                                   fuel_used=fuel[part], train_seconds=np.full(len(gs), r.wall / len(genomes)),
-                                  save=functools.partial(save, r, genomes, start), failed=np.asarray(r.failed[part], bool)))
+                                  save=functools.partial(save, r, host, genomes, start),
+                                  failed=np.asarray(r.failed[part], bool)))
             start += len(gs)
         return out
 
-    def save(r, genomes, start: int, folder: Path, ids: Sequence[int]) -> None:
+    def save(r, host, genomes, start: int, folder: Path, ids: Sequence[int]) -> None:
         from spacemod_mjx import policy_io
 
-        host = jax.device_get(r.members)
+        members = host()
         for j, ident in enumerate(ids):
             i = start + j
             take = lambda t: jax.tree_util.tree_map(lambda x: x[i], t)
-            policy_io.save_member(folder / str(ident), genomes[i], cfg.env, configs, take(host.params),
-                                  take(host.normalizer), float(r.F[i]), bool(r.failed[i]),
+            policy_io.save_member(folder / str(ident), genomes[i], cfg.env, configs, take(members.params),
+                                  take(members.normalizer), float(r.F[i]), bool(r.failed[i]),
                                   {k: v[i] for k, v in r.curves.items()})
 
     def evaluate(seed: int, genomes: Sequence[G.Genome]) -> "Evaluation":
@@ -373,7 +375,7 @@ def _first_difference(a, b, path="") -> str | None:
 def _write_best(run: Path, state: State, cfg: EvolveConfig) -> None:
     from spacemod_mjx import mjcf
 
-    best = int(np.argmax(np.where(np.isfinite(state.scores.fitness), state.scores.fitness, -np.inf)))
+    best = best_index(state.scores.fitness)
     g = _unstack(state.population)[best]
     (run / "best").mkdir(exist_ok=True)
     genome_json.save(run / "best" / "genome.json", g, name=f"id-{int(state.ids[best])}")
@@ -418,6 +420,11 @@ def plot_fitness(run: Path, records: list[dict], population_history: list[tuple[
     fig.tight_layout()
     (run / "plots").mkdir(exist_ok=True)
     save_figure(fig, run / "plots" / "fitness.png")
+
+
+def best_index(f: np.ndarray) -> int:
+    """Index of the fittest in ``f`` [N], failed (non-finite) ones ranked last."""
+    return int(np.argmax(np.where(np.isfinite(f), f, -np.inf)))
 
 
 def best_and_mean(f: np.ndarray) -> tuple[float, float]:

@@ -148,8 +148,7 @@ def summarize(out, states: dict[str, evolve.State], base: EvolveConfig, algos: S
             i = max(finite, key=lambda k: stats[k][0])
             name = names[i]
             state = states[name]
-            ident = int(state.ids[int(np.nanargmax(np.where(np.isfinite(state.scores.fitness),
-                                                             state.scores.fitness, -np.inf)))])
+            ident = int(state.ids[evolve.best_index(state.scores.fitness)])
             entry.update(best_run=name, best_id=ident, **_policy_outcome(out / name / "best" / "policy",
                                                                           episodes, eval_seed))
         result[algo] = entry
