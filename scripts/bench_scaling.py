@@ -15,7 +15,9 @@ from pathlib import Path
 from spacemod_mjx.io import atomic_write_text, save_figure
 
 
-def measure(populations, envs, steps: int, seed: int) -> dict:
+def measure(populations, envs, steps: int, seed: int, out: Path | None = None) -> dict:
+    """Every P x N in turn; ``out`` is rewritten after each shape, so a run cut
+    short by a time limit keeps the shapes it finished."""
     from spacemod_mjx.benchmarks import env_throughput
 
     rows = []
@@ -26,7 +28,10 @@ def measure(populations, envs, steps: int, seed: int) -> dict:
                          "env_steps_per_s": r["env_steps_per_s"], "compile_s": r["first_call_seconds"],
                          "all_finite": r["all_finite"]})
             print(json.dumps(rows[-1]), flush=True)
-    return {"device": r["device"], "backend": r["backend"], "control_steps": steps, "rows": rows}
+            result = {"device": r["device"], "backend": r["backend"], "control_steps": steps, "rows": rows}
+            if out:
+                atomic_write_text(out, json.dumps(result, indent=1) + "\n")
+    return result
 
 
 def plot(files, out: Path) -> None:
@@ -66,9 +71,8 @@ if __name__ == "__main__":
     a = ap.parse_args()
     inputs = list(a.inputs)
     if not inputs:
-        result = measure(a.population, a.envs, a.steps, a.seed)
+        measure(a.population, a.envs, a.steps, a.seed, a.out)
         if a.out:
-            atomic_write_text(a.out, json.dumps(result, indent=1) + "\n")
             inputs = [a.out]
     if a.plot and inputs:
         plot(inputs, a.plot)

@@ -28,9 +28,11 @@ if __name__ == "__main__":
     p.add_argument("--brax-runs", type=int, default=2)
     p.add_argument("--env", default="meenv", choices=list(pursuit.ENVS))
     p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--ppo", type=json.loads, default=None,
+                   help='PPOConfig overrides as JSON, e.g. \'{"num_envs": 256, "unroll_length": 8}\'')
     p.add_argument("--out", default=None)
     a = p.parse_args()
-    cfg = PPOConfig(total_steps=a.steps)
+    cfg = PPOConfig(**{**(a.ppo or {}), "total_steps": a.steps})
     task, phys, morph = TaskConfig(), PhysicsConfig(), MorphologyConfig()
     gs = benchmarks.random_genome_list(jax.random.PRNGKey(a.seed), a.population)
 
@@ -46,16 +48,17 @@ if __name__ == "__main__":
         _, wall, _ = baseline.train(env, cfg, a.seed)
         brax_walls.append(wall)
         print(f"brax ppo.train body {i}: {wall:.1f} s")
-    per_body = sum(brax_walls) / len(brax_walls)
+    per_body = sum(brax_walls) / len(brax_walls) if brax_walls else None
     row = {
         "device": str(jax.devices()[0].device_kind), "backend": jax.default_backend(),
         "population": a.population, "env": a.env, "steps_per_body": steps,
         "ours_seconds": ours, "train_steps_per_s": a.population * steps / ours,
         "baseline_brax_seconds_per_morphology": per_body, "brax_runs": brax_walls,
-        "brax_sequential_seconds_for_population": per_body * a.population,
-        "speedup": per_body * a.population / ours, "ppo": dataclasses.asdict(cfg),
+        "brax_sequential_seconds_for_population": per_body and per_body * a.population,
+        "speedup": per_body and per_body * a.population / ours, "ppo": dataclasses.asdict(cfg),
         "command": "python scripts/bench_training.py " + " ".join(
-            f"--{k.replace('_', '-')} {v}" for k, v in vars(a).items() if v is not None and k != "out"),
+            f"--{k.replace('_', '-')} " + (f"'{json.dumps(v)}'" if k == "ppo" else str(v))
+            for k, v in vars(a).items() if v is not None and k != "out"),
     }
     print(json.dumps(row))
     if a.out:

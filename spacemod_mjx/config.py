@@ -342,11 +342,17 @@ class PPOConfig:
     Paper Table 2 gives 800,000 steps, learning rate 1e-3, 10 epochs and batch
     2048. We read "batch" as the transitions collected per update (the rollout
     buffer, as in Stable-Baselines' n_steps), so num_envs x unroll_length =
-    64 x 32 = 2048, and split it into 4 minibatches of 512 for the 10 epochs.
-    64 envs per member keep the CPU's vector units busy without paying for a
-    larger batch than one update needs; 32 steps per unroll is a quarter of the
-    120-step episode, long enough for GAE to carry the success bonus back over
-    many steps and short enough for ~390 updates in 800k steps. The other
+    256 x 8 = 2048, and split it into 4 minibatches of 512 for the 10 epochs.
+    The split of the 2048 is ours. An update's unroll_length control steps
+    run one after another and the 256 envs side by side, so on a GPU, where
+    a control step costs the same at any width, 256 x 8 collects an update
+    in a quarter of the time 64 x 32 takes (391 x 8 = 3,128 sequential
+    control steps per 800k-step body instead of 12,512). It learns as well:
+    MEEnv, six-thruster body, seeds 0-2, 83.2 / 85.5 / 80.1 % eval success
+    against 81.2 / 73.4 / 91.8 % for 64 x 32 (76.9 % for seed 0 in the same
+    build); FEEnv seed 0 98.4 against 98.8 % (docs/learning.md). Eight steps still carry the success bonus
+    back through the value bootstrap; 512 x 4 learned more slowly (74.2 %
+    on MEEnv seed 0). The other
     values are ours (the paper does not state them):
 
     - discounting 0.99: a capture takes 40-100 steps; 0.99^60 = 0.55 keeps the
@@ -361,9 +367,9 @@ class PPOConfig:
 
     total_steps: int = 800_000
     """Environment steps per member (paper Table 2); rounded up to whole updates."""
-    num_envs: int = 64
+    num_envs: int = 256
     """Parallel environments per member."""
-    unroll_length: int = 32
+    unroll_length: int = 8
     """Steps per environment per update."""
     num_minibatches: int = 4
     """Minibatches per epoch; each holds num_envs / num_minibatches whole unrolls."""

@@ -402,7 +402,7 @@ def _replace_dir(source: Path, dest: Path) -> None:
     shutil.rmtree(tmp, ignore_errors=True)
 
 
-def plot_fitness(run: Path, records: list[dict], population_history: list[tuple[int, np.ndarray]]) -> None:
+def plot_fitness(run: Path, population_history: list[tuple[int, np.ndarray]]) -> None:
     """Best and mean fitness of the population per generation (paper Fig. 7)."""
     import matplotlib
     matplotlib.use("Agg")
@@ -591,7 +591,7 @@ def _commit(out: Path, state: State, cfg: EvolveConfig, log, started: float, fir
     _write_checkpoint(out, state, cfg)
     _write_best(out, state, cfg)
     history = population_history(population_pools(state.records, cfg))
-    plot_fitness(out, state.records, history)
+    plot_fitness(out, history)
     tensorboard_log.write(out, state.records, history, state.timings)
     f = state.scores.fitness[np.isfinite(state.scores.fitness)]
     elapsed = time.perf_counter() - started

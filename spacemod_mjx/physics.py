@@ -190,13 +190,19 @@ def actuator_wrench(model: mjx.Model) -> jax.Array:
     at a time, at the identity attitude, where the joint's world-frame linear
     dofs are body axes (its rotational dofs are body axes always). Each input
     is set to the top of its control range, within which the force is linear.
+
+    MJX's matrix products run at full float32 precision here whatever
+    ``jax_default_matmul_precision`` says: on a GPU the default lets XLA use
+    TF32, whose 10-bit mantissa put torques off by 2e-3 of their size on an
+    H200. This pass runs once per episode, so its cost does not matter.
     """
-    data = mjx.make_data(model)
-    top = model.actuator_ctrlrange[:, 1]
-    pinned = data.replace(qpos=data.qpos.at[mjcf.ROBOT_QPOS].set(jnp.array([0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0])),
-                          qvel=data.qvel.at[mjcf.ROBOT_QVEL].set(0.0))
-    one = lambda ctrl: mjx.forward(model, pinned.replace(ctrl=ctrl)).qfrc_actuator[mjcf.ROBOT_QVEL]
-    per_input = jax.vmap(one)(jnp.diag(top)) / top[:, None]
+    with jax.default_matmul_precision("highest"):
+        data = mjx.make_data(model)
+        top = model.actuator_ctrlrange[:, 1]
+        pinned = data.replace(qpos=data.qpos.at[mjcf.ROBOT_QPOS].set(jnp.array([0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0])),
+                              qvel=data.qvel.at[mjcf.ROBOT_QVEL].set(0.0))
+        one = lambda ctrl: mjx.forward(model, pinned.replace(ctrl=ctrl)).qfrc_actuator[mjcf.ROBOT_QVEL]
+        per_input = jax.vmap(one)(jnp.diag(top)) / top[:, None]
     return per_input.T.astype(jnp.float32)
 
 

@@ -369,7 +369,7 @@ def report(run: Run, seed: int = 0, trajectories: bool = True,
     plots.mkdir(exist_ok=True)
     figures, notes = [], []
 
-    evolve.plot_fitness(run.path, run.records, evolve.population_history(run.pools))
+    evolve.plot_fitness(run.path, evolve.population_history(run.pools))
     figures.append((plots / "fitness.png", "Best and mean fitness of the population per generation (paper Fig. 7)."))
     plot_gallery(run, plots / "gallery.png")
     figures.append((plots / "gallery.png", "The best body at the first, middle and last generation (paper Fig. 6, 11)."))

@@ -129,7 +129,8 @@ def test_wrench_matrix_is_what_mjx_computes_at_any_attitude():
     """The step applies ``actuator_wrench`` (one MJX call per episode) instead
     of an MJX forward pass per burn substep: at random attitudes, rates and
     inputs, including wheel torques at saturation, it gives the same force
-    and torque as MJX itself, to float32 round-off."""
+    and torque as MJX itself, to float32 round-off (on a GPU too: before the
+    matrix ran at full precision, TF32 put its torques 2e-3 off there)."""
     model, in_axes, body, data = bodies()
     rng = np.random.default_rng(11)
     n = model.actuator_ctrlrange.shape[-2]
@@ -143,7 +144,8 @@ def test_wrench_matrix_is_what_mjx_computes_at_any_attitude():
         u = jnp.concatenate([u[:-3], u[-3:] * top[-3:]])   # wheels up to +-wheel_torque
         d = data.replace(qpos=data.qpos.at[:7].set(jnp.concatenate([jnp.zeros(3), q])),
                          qvel=data.qvel.at[:6].set(jnp.concatenate([jnp.zeros(3), w])), ctrl=u)
-        direct = mjx.forward(m, d).qfrc_actuator[:6]
+        with jax.default_matmul_precision("highest"):    # the reference: no TF32 on a GPU
+            direct = mjx.forward(m, d).qfrc_actuator[:6]
         wrench = attitude.mv(physics.actuator_wrench(m), u)
         return direct, jnp.concatenate([attitude.mv(attitude.quat_to_mat(q), wrench[:3]), wrench[3:]])
 
