@@ -62,7 +62,8 @@ def test_console_script_exit_codes_and_no_traceback(tmp_path):
     ok = subprocess.run([sys.executable, "-m", "spacemod_mjx.cli", "validate", str(GENOMES / "paper_fig1.json")],
                         capture_output=True, text=True)
     assert ok.returncode == 0, ok.stderr
-    r = subprocess.run([sys.executable, "-m", "spacemod_mjx.cli", "validate", str(bad)], capture_output=True, text=True)
+    # python -m spacemod_mjx is the same command.
+    r = subprocess.run([sys.executable, "-m", "spacemod_mjx", "validate", str(bad)], capture_output=True, text=True)
     assert r.returncode == 2
     assert "Traceback" not in r.stderr and "unknown module type 'robot'" in r.stderr
     assert len(r.stderr.strip().splitlines()) == 1
