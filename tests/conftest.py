@@ -4,7 +4,6 @@ reuses one executable per shape (JAX compiles each new shape once)."""
 from __future__ import annotations
 
 import functools
-import os
 from pathlib import Path
 
 import spacemod_mjx  # noqa: F401  (sets XLA_FLAGS before JAX starts its backend)

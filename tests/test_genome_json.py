@@ -2,7 +2,6 @@
 
 import json
 
-import numpy as np
 import pytest
 
 from spacemod_mjx import genome as G

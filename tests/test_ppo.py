@@ -20,7 +20,7 @@ from spacemod_mjx import cli, genome_json as J, policy_io, ppo
 from spacemod_mjx.config import GenomeConfig, MorphologyConfig, PhysicsConfig, PPOConfig, TaskConfig
 from spacemod_mjx.envs import pursuit
 
-from conftest import GENOMES, ROOT
+from conftest import GENOMES
 
 NAMES = ["six_thrusters.json", "paper_fig1.json", "symmetric_cross.json", "six_thrusters.json"]
 CFG = PPOConfig(num_envs=8, unroll_length=16, num_minibatches=2, num_epochs=4, updates_per_chunk=4,
