@@ -20,26 +20,10 @@ from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tests"))
 
-import jax  # noqa: E402
 import numpy as np  # noqa: E402
 
 import test_physics as T  # noqa: E402
-from spacemod_mjx import attitude, orbit, physics, scenario  # noqa: E402
-
-
-def orbit_error(phys) -> float:
-    start, rec = T.run(phys, np.zeros((T.ORBIT_STEPS, 3)), seed=7)
-    worst, t_end = 0.0, T.ORBIT_STEPS * phys.control_interval
-    for i in range(3):
-        ref = jax.tree_util.tree_map(lambda x: x[i], start.ref)
-        for who in ("pursuer", "evader"):
-            states = getattr(rec, who)
-            pick = lambda k: jax.tree_util.tree_map(lambda x: x[i, k], states)
-            r0, v0 = orbit.to_eci(ref, 0.0, pick(0))
-            r1, _ = orbit.to_eci(ref, t_end, pick(T.ORBIT_STEPS))
-            want = orbit.two_body_reference(r0, v0, np.array([0.0, t_end]))[0][-1]
-            worst = max(worst, float(np.linalg.norm(r1 - want)))
-    return worst
+from spacemod_mjx import attitude, scenario  # noqa: E402
 
 
 def check(burn: int, coast: int, wheel_law_step: str) -> dict:
@@ -50,12 +34,8 @@ def check(burn: int, coast: int, wheel_law_step: str) -> dict:
     cross_rate = float(rec.max_rate[1].max())
     _, rec = T.run(inertial, np.tile([-1.0, 0.0, 0.0], (5, 1)))
     lever_rate, lever_impulse = float(rec.max_rate[2].max()), float(rec.impulse[2, 1])
-    start, rec = T.run(lvlh, np.tile([1.0, 1.0, 0.0], (T.ORBIT_STEPS, 1)))
-    state = jax.tree_util.tree_map(lambda x: x[1], start)
-    held = max(float(np.linalg.norm(np.asarray(attitude.attitude_error(
-        rec.q[1, k], physics.attitude_target(state, k * lvlh.control_interval, lvlh)[0]))))
-        for k in range(T.ORBIT_STEPS + 1))
-    return {"burn_substeps": burn, "coast_substeps": coast, "orbit_error_m": orbit_error(inertial),
+    _, held = T.lvlh_orbit_of_burns(lvlh)
+    return {"burn_substeps": burn, "coast_substeps": coast, "orbit_error_m": T.one_orbit_error(inertial),
             "cross_attitude_error_rad": cross, "cross_max_rate": cross_rate, "lever_max_rate": lever_rate,
             "lever_impulse_first_burn": lever_impulse, "lvlh_worst_attitude_error_rad": held}
 

@@ -122,21 +122,33 @@ def principal_frame(inertia):
     return moments, axes
 
 
-def rotation_step(q, w, torque, moments, axes, dt, substeps: int = 1):
+def rotation_step(q, w, torque, moments, axes, dt, substeps: int = 1, control=None):
     """Advance attitude by dt under a body-fixed torque held constant.
 
     q: [4], w: [3] body rates, torque: [3] body frame, moments: [3] and axes:
     [3, 3] from ``principal_frame``. ``substeps`` (static) times: kick, free
     rotation split into exact principal-axis rotations (1/2, 2/2, 3, 2/2,
-    1/2), kick. Returns (q, w).
+    1/2), kick. ``control``: None, or a feedback law (q [4], w [3], s [] time
+    into the step, h [] one substep's length) -> [3] body torque, evaluated at
+    the start of every substep and added to ``torque`` through it, so that
+    the law is sampled at the integrator's rate rather than once per call.
+    Returns (q, w).
     """
     l_p = mv(axes.T, w) * moments         # angular momentum, principal coordinates
     h = dt / substeps
-    kick = 0.5 * h * mv(axes.T, torque)
-    def one(carry, _):
-        return _kick_drift_kick(*carry, kick, moments, axes, h), None
+    if control is None:
+        kick = 0.5 * h * mv(axes.T, torque)
+        def one(carry, _):
+            return _kick_drift_kick(*carry, kick, moments, axes, h), None
 
-    (q, l_p), _ = loops.scan(one, (q, l_p), None, length=substeps)
+        (q, l_p), _ = loops.scan(one, (q, l_p), None, length=substeps)
+    else:
+        def one(carry, k):
+            q, l_p = carry
+            tau = torque + control(q, mv(axes, l_p / moments), k * h, h)
+            return _kick_drift_kick(q, l_p, 0.5 * h * mv(axes.T, tau), moments, axes, h), None
+
+        (q, l_p), _ = loops.scan(one, (q, l_p), jnp.arange(substeps, dtype=jnp.float32))
     q = q / jnp.linalg.norm(q)
     return q, mv(axes, l_p / moments)
 

@@ -114,13 +114,16 @@ class PhysicsConfig:
 
     burn_substeps: int = 20
     """Physics substeps during the burn (dt = burn_time / burn_substeps). Each
-    one calls MJX for the thruster forces and torques, and is also how quickly
-    the thrust interlock reacts."""
+    one re-allocates the thrust to the current attitude (the forces come from
+    the wrench matrix, physics.actuator_wrench), and is also how quickly the
+    thrust interlock reacts."""
 
     coast_substeps: int = 45
     """Physics substeps during the coast (dt = (p - burn_time) / coast_substeps).
-    Only the wheels act, so no MJX call is needed; 2 s keeps the translation
-    error far below a metre per orbit (see tests/test_physics.py)."""
+    Only the wheels act. 2 s keeps the translation error far below a metre
+    per orbit (see tests/test_physics.py; 10 s still does), and is the
+    longest step at which the wheel law sampled once per substep stays stable
+    (see wheel_law_step)."""
 
     rotation_dt: float = 0.125
     """s, the longest step of the rotation integrator; each physics substep is
@@ -168,12 +171,23 @@ class PhysicsConfig:
     attitude_control: bool = True
     """Off leaves the body torque-free apart from its thrusters."""
 
+    wheel_law_step: str = "substep"
+    """When the wheels' PD law is evaluated. "substep": once per physics
+    substep, its torque held through it, which is stable only while
+    attitude_bandwidth x substep stays below about 1 (the 2 s coast substeps
+    are at that edge; 3 s ones lose the LVLH attitude, see
+    scripts/substep_accuracy.py). "rotation": at the start of every step of
+    the rotation integrator (at most rotation_dt), so that the substep
+    counts need only follow the translation's accuracy."""
+
     gravity: bool = True
     """Off removes the Earth's differential gravity (for checking thrust alone)."""
 
     def __post_init__(self):
         if self.dynamics not in ("rigid", "paper"):
             raise ValueError(f"dynamics must be 'rigid' or 'paper', got {self.dynamics!r}")
+        if self.wheel_law_step not in ("substep", "rotation"):
+            raise ValueError(f"wheel_law_step must be 'substep' or 'rotation', got {self.wheel_law_step!r}")
         if self.guidance_frame not in ("lvlh", "inertial"):
             raise ValueError(f"guidance_frame must be 'lvlh' or 'inertial', got {self.guidance_frame!r}")
         for name in ("orbit_radius", "control_interval", "specific_impulse", "evader_mass",

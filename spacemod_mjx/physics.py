@@ -222,11 +222,25 @@ def _translate(ref, t, s: orbit.RelState, accel, h, gravity: bool) -> orbit.RelS
 
 
 def _wheels(body: Body, phys: PhysicsConfig, state: SimState, q_t, rate_t, h):
-    if not phys.attitude_control:
+    if not phys.attitude_control or phys.wheel_law_step == "rotation":
         return jnp.zeros(3)
     w_t = attitude.mv(attitude.quat_to_mat(state.q).T, rate_t)
     return attitude.pd_torque(state.q, state.w, q_t, body.inertia,
                               phys.attitude_bandwidth, phys.wheel_torque, h, w_t)
+
+
+def _wheel_law(body: Body, phys: PhysicsConfig, q_t, rate_t):
+    """The wheels' PD law as a function of the rotation integrator's own state
+    (``wheel_law_step`` "rotation"): (q, w, s, h) -> [3] body torque, against
+    the target attitude q_t [4] carried s seconds on at its ECI rate rate_t [3]."""
+    speed = jnp.linalg.norm(rate_t)
+    axis = rate_t / jnp.maximum(speed, 1e-30)
+
+    def law(q, w, s, h):
+        target = attitude.quat_mul(attitude.axis_angle(axis, speed * s), q_t)
+        w_t = attitude.mv(attitude.quat_to_mat(q).T, rate_t)
+        return attitude.pd_torque(q, w, target, body.inertia, phys.attitude_bandwidth, phys.wheel_torque, h, w_t)
+    return law
 
 
 def _fuel_scale(body: Body, state: SimState, request):
@@ -268,8 +282,11 @@ def _substep(body: Body, phys: PhysicsConfig, fleeing: bool,
     force, torque, spent = _forces(body, phys, state, t, h, demand, burning)
     q, w = state.q, state.w
     if phys.dynamics != "paper":
+        law = None
+        if phys.attitude_control and phys.wheel_law_step == "rotation":
+            law = _wheel_law(body, phys, *attitude_target(state, t, phys))
         q, w = attitude.rotation_step(q, w, torque, body.moments, body.axes, h,
-                                      max(1, math.ceil(h / phys.rotation_dt - 1e-9)))
+                                      max(1, math.ceil(h / phys.rotation_dt - 1e-9)), law)
     a_e, spent_e = _evader_thrust(state, phys, h) if (burning and fleeing) else (jnp.zeros(3), 0.0)
     pursuer = _translate(state.ref, t, state.pursuer, force / body.mass, h, phys.gravity)
     evader = _translate(state.ref, t, state.evader, a_e, h, phys.gravity)

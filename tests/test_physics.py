@@ -55,19 +55,25 @@ def run(phys, demands, seed=0):
     return runner(phys, demands.shape[1])(keys, model, body, demands)
 
 
-def test_one_orbit_matches_float64_two_body():
-    start, rec = run(PHYS, np.zeros((ORBIT_STEPS, 3)), seed=7)
-    worst = 0.0
+def one_orbit_error(phys) -> float:
+    """m: the worst position error of pursuer and evader of the three bodies
+    after one orbit with zero thrust, against float64 two-body propagation."""
+    start, rec = run(phys, np.zeros((ORBIT_STEPS, 3)), seed=7)
+    worst, t_end = 0.0, ORBIT_STEPS * phys.control_interval
     for i in range(3):
         ref = jax.tree_util.tree_map(lambda x: x[i], start.ref)
         for who in ("pursuer", "evader"):
             states = getattr(rec, who)
             pick = lambda k: jax.tree_util.tree_map(lambda x: x[i, k], states)
             r0, v0 = orbit.to_eci(ref, 0.0, pick(0))
-            t_end = ORBIT_STEPS * PHYS.control_interval
             r1, _ = orbit.to_eci(ref, t_end, pick(ORBIT_STEPS))
             want = orbit.two_body_reference(r0, v0, np.array([0.0, t_end]))[0][-1]
             worst = max(worst, float(np.linalg.norm(r1 - want)))
+    return worst
+
+
+def test_one_orbit_matches_float64_two_body():
+    worst = one_orbit_error(PHYS)
     assert worst < 1.0, f"{worst:.3f} m after one orbit"
 
 
@@ -193,18 +199,38 @@ def test_lvlh_demand_pushes_along_the_local_axes():
     assert np.allclose(frame @ dv, [want, 0.0, 0.0], atol=1e-3 * want)
 
 
-def test_lvlh_attitude_is_held_through_an_orbit_of_burns():
-    # The cross turns with the local frame for one orbit, firing every interval.
-    start, rec = run(LVLH, np.tile([1.0, 1.0, 0.0], (ORBIT_STEPS, 1)))
+def lvlh_orbit_of_burns(phys):
+    """The cross turning with the local frame for one orbit, firing every
+    interval: (rec, its largest attitude error against the LVLH target)."""
+    start, rec = run(phys, np.tile([1.0, 1.0, 0.0], (ORBIT_STEPS, 1)))
     i = 1
     state = jax.tree_util.tree_map(lambda x: x[i], start)
     worst = 0.0
     for k in range(ORBIT_STEPS + 1):
-        q_t, _ = physics.attitude_target(state, k * PHYS.control_interval, LVLH)
+        q_t, _ = physics.attitude_target(state, k * phys.control_interval, phys)
         worst = max(worst, float(np.linalg.norm(np.asarray(attitude.attitude_error(rec.q[i, k], q_t)))))
+    return rec, worst
+
+
+def test_lvlh_attitude_is_held_through_an_orbit_of_burns():
+    rec, worst = lvlh_orbit_of_burns(LVLH)
+    i = 1
     print(f"largest LVLH attitude error over the orbit: {worst:.2e} rad")
     assert worst < 1e-3, worst
     # Until the tank ran dry the burns were delivered in full (no interlock cuts).
     budget = float(bodies()[2].impulse_budget[i])
     full = 2 * 50.0 * PHYS.burn_time
     assert float(rec.impulse[i, 4]) == pytest.approx(min(4 * full, budget), rel=1e-5)
+
+
+def test_wheel_law_in_every_rotation_step_frees_the_substeps():
+    # Sampled once per substep, the PD law loses the turning LVLH attitude
+    # with 10 s coast substeps (bandwidth x step = 5; scripts/substep_accuracy.py).
+    # Evaluated in every step of the rotation integrator it holds it, with 14
+    # substeps per control step instead of 65.
+    few = dict(burn_substeps=5, coast_substeps=9)
+    _, lost = lvlh_orbit_of_burns(dataclasses.replace(LVLH, **few))
+    rec, held = lvlh_orbit_of_burns(dataclasses.replace(LVLH, **few, wheel_law_step="rotation"))
+    assert lost > 0.5 and held < 1e-3, (lost, held)
+    budget = float(bodies()[2].impulse_budget[1])
+    assert float(rec.impulse[1, 4]) == pytest.approx(min(4 * 2 * 50.0 * PHYS.burn_time, budget), rel=1e-5)
