@@ -221,8 +221,9 @@ class Evolve:
     out: Path = Path("runs/smoke")
     """Run directory (must not exist yet, or be empty)."""
     resume: Path | None = None
-    """Continue the killed run in this directory, with the configuration it was
-    started with (no other flag may be given)."""
+    """Continue the killed (or finished) run in this directory, with the
+    configuration it was started with; no other flag may be given but
+    --generations, which extends it (the generations already run are kept)."""
     config: Annotated[EvolveConfig, tyro.conf.arg(name="")] = named_preset("smoke")
     cluster: ClusterConfig = ClusterConfig()
     """Several processes (hosts) sharing the population; see cluster.py."""
@@ -237,7 +238,8 @@ class Evolve:
         log = print if writer else (lambda _: None)
         try:
             if self.resume is not None:
-                cfg, out = evolve.load_config(self.resume), self.resume
+                cfg = dataclasses.replace(evolve.load_config(self.resume), generations=self.config.generations)
+                out = self.resume
             else:
                 cfg, out = self.config, self.out
                 if writer:
@@ -271,8 +273,9 @@ class Sweep:
     """Outer loops to compare (paper section 4.3: ega ga random)."""
     seeds: tuple[int, ...] = (0, 1, 2)
     resume: Path | None = None
-    """Continue the killed sweep in this directory, with its own configuration
-    (no other flag may be given but --episodes and --summary)."""
+    """Continue the killed (or finished) sweep in this directory, with its own
+    configuration (no other flag may be given but --generations, which extends
+    every run, --episodes and --summary)."""
     episodes: int = 256
     """Fresh episodes on which each algorithm's best body flies its trained policy (0: none)."""
     summary: Path | None = None
@@ -290,6 +293,7 @@ class Sweep:
         try:
             if self.resume is not None:
                 (base, algos, seeds), out = sweep.load(self.resume), self.resume
+                base = dataclasses.replace(base, generations=self.config.generations)
             else:
                 base, algos, seeds, out = self.config, self.algos, self.seeds, self.out
                 sweep.plan(base, algos, seeds)
@@ -318,24 +322,48 @@ def _preset_defaults(args: list[str], command: type, out: str = "{}", resume_fla
     that every other flag overrides the preset rather than a global default.
     ``out``: the default folder under runs/ ({} is the preset); ``replaced``:
     config flags the command takes in plural form instead (--seed: --seeds)."""
-    name = "smoke"
-    for i, a in enumerate(args):
-        if a == "--preset" and i + 1 < len(args):
-            name = args[i + 1]
-        elif a.startswith("--preset="):
-            name = a.split("=", 1)[1]
+    name = _flag_value(args, "--preset") or "smoke"
     if name not in PRESETS:
         raise UserError(f"--preset {name!r}: expected one of {', '.join(PRESETS)}")
-    if "--resume" in args or any(a.startswith("--resume=") for a in args):
-        allowed = ("--resume", "--help", "-h", *resume_flags)
+    config = named_preset(name)
+    resume = _flag_value(args, "--resume")
+    if resume is not None:
+        allowed = ("--resume", "--generations", "--help", "-h", *resume_flags)
         extra = [a for a in args if a.startswith("--") and a.split("=")[0] not in allowed
                  and not a.startswith("--cluster.")]
         if extra:
             raise UserError(f"--resume takes the run's own configuration; drop {extra[0].split('=')[0]}")
+        # The saved count is the default, so that run() can tell a given --generations from none.
+        saved = _saved_generations(Path(resume), command)
+        if saved is not None:
+            config = dataclasses.replace(config, generations=saved)
     for flag in replaced:
         if flag in args or any(a.startswith(flag + "=") for a in args):
             raise UserError(f"{flag}: a {command.__name__.lower()} takes {flag}s (one or more)")
-    return command(preset=name, out=Path("runs") / out.format(name), config=named_preset(name))
+    return command(preset=name, out=Path("runs") / out.format(name), config=config)
+
+
+def _flag_value(args: list[str], flag: str) -> str | None:
+    for i, a in enumerate(args):
+        if a == flag and i + 1 < len(args):
+            return args[i + 1]
+        if a.startswith(flag + "="):
+            return a.split("=", 1)[1]
+    return None
+
+
+def _saved_generations(directory: Path, command: type) -> int | None:
+    """The generation count a run (or sweep) directory was saved with; None
+    where it cannot be read (run() then reports why, with the same loaders it
+    resumes with)."""
+    try:
+        if command is Sweep:
+            saved = json.loads((directory / "sweep.json").read_text())["base"]["config"]["generations"]
+        else:
+            saved = json.loads((directory / "config.json").read_text())["config"]["generations"]
+    except (OSError, ValueError, KeyError, TypeError):
+        return None
+    return saved if isinstance(saved, int) and saved >= 0 else None
 
 
 @dataclasses.dataclass(frozen=True)

@@ -353,13 +353,18 @@ def _load_latest(run: Path, warn: Callable[[str], None]) -> State | None:
     return None
 
 
-def _check_resumable(run: Path, cfg: EvolveConfig) -> None:
+def _check_resumable(run: Path, cfg: EvolveConfig) -> bool:
+    """RunError unless ``run`` was made with ``cfg``, up to the number of
+    generations, which says only where to stop: nothing a generation does
+    depends on it, so a run may be extended on resume. True if that number
+    differs from the saved one."""
     saved = _saved_config(run)
     want = json.loads(json.dumps(dataclasses.asdict(cfg)))
     have = saved.get("config", {})
-    diff = _first_difference(have, want)
+    diff = _first_difference({**have, "generations": None}, {**want, "generations": None})
     if diff:
         raise RunError(f"{run}: was made with a different config ({diff}); resume with the same flags")
+    return have.get("generations") != cfg.generations
 
 
 def _first_difference(a, b, path="") -> str | None:
@@ -505,13 +510,19 @@ def generations(cfg: EvolveConfig, out, resume: bool = False, log: Callable[[str
     them advance in lockstep with their requests merged (sweep.py)."""
     out = Path(out)
     if resume:
-        _check_resumable(out, cfg)
+        extended = _check_resumable(out, cfg)
         if write:
             for stale in out.rglob(".*.tmp"):   # left by a kill during an atomic write
                 stale.unlink()
             for stale in [*out.glob("best/.*"), *out.glob("policies/.*"), *out.glob(".tensorboard.*")]:
                 shutil.rmtree(stale, ignore_errors=True)
         state = _load_latest(out, log)
+        if state.generation > cfg.generations:
+            raise RunError(f"{out}: has run {state.generation} generations already; "
+                           f"--generations {cfg.generations} would end it before where it is")
+        if extended and write:
+            atomic_write_text(out / "config.json", json.dumps(resolved_config(cfg), indent=1, sort_keys=True))
+            log(f"{out}: now runs to generation {cfg.generations}")
     elif write:
         if out.exists() and any(out.iterdir()):
             raise RunError(f"{out}: already exists and is not empty; pass --resume to continue it")

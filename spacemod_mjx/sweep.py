@@ -55,9 +55,11 @@ def plan(base: EvolveConfig, algos: Sequence[str], seeds: Sequence[int]) -> dict
     return {run_name(a, s): dataclasses.replace(base, algo=a, seed=int(s)) for a in algos for s in seeds}
 
 
-def lockstep(steppers: dict[str, object], evaluator: evolve.Evaluator) -> dict[str, evolve.State]:
+def lockstep(steppers: dict[str, object], evaluator: evolve.Evaluator,
+             started: Callable[[], None] | None = None) -> dict[str, evolve.State]:
     """Drive :func:`evolve.generations` generators together: at each step every
     unfinished run's request goes into one :func:`evolve.evaluate_many` call.
+    ``started`` is called once every run has begun (passed its resume checks).
     Returns each run's final State."""
     pending, final = {}, {}
 
@@ -70,6 +72,8 @@ def lockstep(steppers: dict[str, object], evaluator: evolve.Evaluator) -> dict[s
 
     for name in steppers:
         advance(name)
+    if started is not None:
+        started()
     while pending:
         names = list(pending)
         for name, ev in zip(names, evolve.evaluate_many(evaluator, [pending[n] for n in names])):
@@ -108,8 +112,10 @@ def run(base: EvolveConfig, algos: Sequence[str], seeds: Sequence[int], out, eva
     out = Path(out)
     runs = plan(base, algos, seeds)
     if resume:
-        saved = load(out)
-        if saved != (base, list(algos), [int(s) for s in seeds]):
+        saved_base, *saved_runs = load(out)
+        # As for one run, the number of generations may change on resume.
+        if (dataclasses.replace(saved_base, generations=base.generations), *saved_runs) != \
+                (base, list(algos), [int(s) for s in seeds]):
             raise evolve.RunError(f"{out}: was made with another configuration, algorithms or seeds")
     else:
         if out.exists() and any(out.iterdir()):
@@ -123,7 +129,10 @@ def run(base: EvolveConfig, algos: Sequence[str], seeds: Sequence[int], out, eva
         started = (out / name / "config.json").is_file()
         steppers[name] = evolve.generations(cfg, out / name, resume=resume and started,
                                             log=lambda line, name=name: log(f"[{name}] {line}"))
-    return lockstep(steppers, evaluator)
+    # Rewritten only once every run has accepted the new number of generations.
+    started = lambda: atomic_write_text(out / "sweep.json", json.dumps(_sweep_json(base, algos, seeds), indent=1,
+                                                                        sort_keys=True))
+    return lockstep(steppers, evaluator, started if resume and saved_base.generations != base.generations else None)
 
 
 # ----------------------------------------------------------------------------

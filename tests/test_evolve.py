@@ -107,6 +107,17 @@ def test_resume_after_crash_is_identical(tmp_path):
     assert (out / "generations.jsonl").read_bytes() == (tmp_path / "clean" / "generations.jsonl").read_bytes()
 
 
+def test_a_run_extended_on_resume_is_the_longer_run(tmp_path):
+    out = tmp_path / "run"
+    run(out, dataclasses.replace(CFG, generations=1))
+    run(out, CFG, resume=True)
+    run(tmp_path / "clean")
+    assert (out / "generations.jsonl").read_bytes() == (tmp_path / "clean" / "generations.jsonl").read_bytes()
+    assert evolve.load_config(out) == CFG
+    with pytest.raises(evolve.RunError, match="has run 3 generations already"):
+        run(out, dataclasses.replace(CFG, generations=2), resume=True)
+
+
 def test_truncated_newest_checkpoint_falls_back(tmp_path):
     out = tmp_path / "run"
     run(out, dataclasses.replace(CFG, generations=2))

@@ -64,6 +64,39 @@ def test_killed_sweep_resumes_to_the_same_records(tmp_path):
     assert ev.calls == []
 
 
+def test_a_finished_sweep_is_extended_on_resume(tmp_path):
+    longer = dataclasses.replace(BASE, generations=BASE.generations + 1)
+    whole, cut = tmp_path / "whole", tmp_path / "cut"
+    sweep.run(longer, ALGOS, SEEDS, whole, Merging(), log=quiet)
+    sweep.run(BASE, ALGOS, SEEDS, cut, Merging(), log=quiet)
+    ev = Merging()
+    sweep.run(longer, ALGOS, SEEDS, cut, ev, resume=True, log=quiet)
+    assert ev.calls == [[BASE.children] * 4]
+    for name in sweep.plan(BASE, ALGOS, SEEDS):
+        assert (cut / name / "generations.jsonl").read_bytes() == (whole / name / "generations.jsonl").read_bytes()
+        assert evolve.load_config(cut / name) == dataclasses.replace(longer, algo=name.split("-")[0],
+                                                                      seed=int(name[-1]))
+    assert sweep.load(cut)[0] == longer
+    # Cut back past where the runs are: refused, and sweep.json is left as it was.
+    with pytest.raises(evolve.RunError, match="has run 3 generations already"):
+        sweep.run(BASE, ALGOS, SEEDS, cut, Merging(), resume=True, log=quiet)
+    assert sweep.load(cut)[0] == longer
+
+
+def test_resume_on_the_command_line_takes_generations(tmp_path, monkeypatch):
+    monkeypatch.setattr(evolve, "ppo_evaluator", lambda cfg, log=print: Merging())
+    out = tmp_path / "s"
+    assert main(["sweep", "--out", str(out), "--algos", "ega", "--seeds", "0", "--generations", "1",
+                 "--episodes", "0"]) == 0
+    assert main(["sweep", "--resume", str(out), "--generations", "2", "--episodes", "0"]) == 0
+    assert main(["sweep", "--resume", str(out), "--episodes", "0"]) == 0      # no flag keeps the saved count
+    assert sweep.load(out)[0].generations == 2
+    assert len(evolve.read_records(out / "ega-seed0")) == 4 + 2 * 4
+    assert main(["evolve", "--resume", str(out / "ega-seed0"), "--generations", "3"]) == 0
+    assert evolve.load_config(out / "ega-seed0").generations == 3
+    assert len(evolve.read_records(out / "ega-seed0")) == 4 + 3 * 4
+
+
 def test_summary_and_figures(tmp_path):
     out = tmp_path / "s"
     states = sweep.run(BASE, ALGOS, SEEDS, out, Merging(), log=quiet)
@@ -86,7 +119,7 @@ def test_summary_and_figures(tmp_path):
     (["--algos", "ega", "ega"], "given twice"),
     (["--seed", "3"], "--seed: a sweep takes --seeds"),
     (["--algos", "nope"], "nope"),
-    (["--resume", "X", "--generations", "3"], "drop --generations"),
+    (["--resume", "X", "--population", "3"], "drop --population"),
 ])
 def test_bad_sweep_flags_are_one_line_errors(tmp_path, capsys, args, message):
     args = [a.replace("X", str(tmp_path)) for a in args]
