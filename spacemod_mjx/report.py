@@ -29,7 +29,7 @@ from typing import Callable
 import numpy as np
 
 from spacemod_mjx import canonical, evolve, genome_json, meshes
-from spacemod_mjx.config import ALGORITHM_NAMES
+from spacemod_mjx.config import ALGORITHM_NAMES, MorphologyConfig
 from spacemod_mjx.io import atomic_write_text, save_figure
 
 TOP = 10            # rows of the table of individuals
@@ -141,15 +141,19 @@ def gallery_generations(run: Run) -> list[int]:
 
 def plot_gallery(run: Run, path) -> None:
     """The best body after each of :func:`gallery_generations`, labelled with MA."""
+    plot_bodies([(f"generation {g}", run.best(g)) for g in gallery_generations(run)], run.cfg.morphology, path)
+
+
+def plot_bodies(bodies: list[tuple[str, dict]], cfg: MorphologyConfig, path) -> None:
+    """Bodies side by side, each captioned with its label, id and MA.
+    ``bodies``: (label, generations.jsonl record) pairs."""
     plt = _plt()
-    gens = gallery_generations(run)
-    fig = plt.figure(figsize=(3.4 * len(gens), 3.8), dpi=120)
-    for k, g in enumerate(gens):
-        r = run.best(g)
-        scene = meshes.body_scene(genome_json.from_json(r["genome"]), run.cfg.morphology)
+    fig = plt.figure(figsize=(3.4 * len(bodies), 3.8), dpi=120)
+    for k, (label, r) in enumerate(bodies):
+        scene = meshes.body_scene(genome_json.from_json(r["genome"]), cfg)
         ma = "failed" if r["fitness"] is None else f"MA {r['fitness']:.1f}"
-        meshes.draw(fig.add_subplot(1, len(gens), k + 1, projection="3d"), scene,
-                    f"generation {g}: #{r['id']}, {ma}", legend=k == 0)
+        meshes.draw(fig.add_subplot(1, len(bodies), k + 1, projection="3d"), scene,
+                    f"{label}: #{r['id']}, {ma}", legend=k == 0)
     fig.subplots_adjust(0, 0, 1, 0.92, wspace=0.02)
     save_figure(fig, path)
 

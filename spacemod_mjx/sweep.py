@@ -15,8 +15,9 @@ SWEEP/
                     it; spacemod evolve --resume continues it alone)
   summary.json      per algorithm, over the seeds: final best and mean fitness;
                     the best body's policy on fresh episodes (written at the end)
-  plots/            fitness_<env>.png (the first algorithm, seed spread) and
-                    frameworks_<env>.png (every algorithm, paper Fig. 12)
+  plots/            fitness_<env>.png (the first algorithm, seed spread),
+                    bodies_<env>.png (each algorithm's best body, paper Fig. 11)
+                    and frameworks_<env>.png (every algorithm, paper Fig. 12)
 
 What the runs share (environment, PPO, task, physics, morphology, sizes) is
 one compiled program; only the algorithm and the seed differ.
@@ -201,8 +202,9 @@ def write_summary(out, summary: dict, merge_into: Path | None = None) -> list[Pa
 
 
 def plot(out, base: EvolveConfig, algos: Sequence[str], seeds: Sequence[int]) -> list[Path]:
-    """SWEEP/plots/fitness_<env>.png (the first algorithm's seeds) and, with
-    several algorithms, frameworks_<env>.png."""
+    """SWEEP/plots/fitness_<env>.png (the first algorithm's seeds),
+    bodies_<env>.png (each algorithm's final best body over its seeds, paper
+    Fig. 11) and, with several algorithms, frameworks_<env>.png (Fig. 12)."""
     from spacemod_mjx import report
 
     out = Path(out)
@@ -213,8 +215,11 @@ def plot(out, base: EvolveConfig, algos: Sequence[str], seeds: Sequence[int]) ->
     first = algos[0]
     name = ALGORITHM_NAMES[first]
     report.plot_frameworks(runs[first], written[0], [name] * len(seeds), f"{env}: {name}, {len(seeds)} seed(s)")
+    finals = {a: max((r.best() for r in rs), key=lambda rec: evolve.record_fitness([rec])[0]) for a, rs in runs.items()}
+    written.append(out / "plots" / f"bodies_{env}.png")
+    report.plot_bodies([(ALGORITHM_NAMES[a], rec) for a, rec in finals.items()], base.morphology, written[-1])
     if len(algos) > 1:
         written.append(out / "plots" / f"frameworks_{env}.png")
         every = [r for a in algos for r in runs[a]]
-        report.plot_frameworks(every, written[1], None, f"{env}: {len(seeds)} seed(s) each")
+        report.plot_frameworks(every, written[-1], None, f"{env}: {len(seeds)} seed(s) each")
     return written
