@@ -1,0 +1,77 @@
+"""Collect finished sweeps into results/: the summary and the paper's figures.
+
+    python scripts/publish_reproduction.py runs/sweep-meenv runs/sweep-feenv --out results
+
+For each sweep (made by ``spacemod sweep``, finished, so that its
+summary.json exists) this copies its figures under the names results/
+uses, runs ``spacemod report`` on the best run of the sweep's first
+algorithm (for the gallery of its best bodies over the generations and the
+trajectory figure) and merges every sweep's summary into OUT/summary.json.
+
+Writes, per environment E:
+    fitness_E.png       the first algorithm's best and mean fitness per
+                        generation, with the seed spread (paper Fig. 7)
+    frameworks_E.png    every algorithm of the sweep (Fig. 12)
+    bodies_E.png        each algorithm's final best body (Fig. 11)
+    gallery_E.png       the first algorithm's best body at its first,
+                        middle and last generation (Fig. 6)
+    trajectories_E.png  that run's first and final best body flying one
+                        episode from the same start (Fig. 8)
+and summary.json: {E: {algo: {...}}} merged over the sweeps.
+"""
+
+import argparse
+import json
+import shutil
+import sys
+from pathlib import Path
+
+from spacemod_mjx import evolve, report, sweep
+from spacemod_mjx.io import atomic_write_text
+
+
+def publish(sweep_dir: Path, out: Path, seed: int) -> tuple[str, dict]:
+    """Copy one sweep's figures into ``out``; returns (env, its summary entry)."""
+    base, algos, seeds = sweep.load(sweep_dir)
+    env = base.env
+    path = sweep_dir / "summary.json"
+    if not path.is_file():
+        raise evolve.RunError(f"{sweep_dir}: no summary.json (the sweep has not finished; "
+                              f"spacemod sweep --resume {sweep_dir})")
+    summary = json.loads(path.read_text())[env]
+    for name in (f"fitness_{env}.png", f"frameworks_{env}.png", f"bodies_{env}.png"):
+        if (sweep_dir / "plots" / name).is_file():
+            shutil.copyfile(sweep_dir / "plots" / name, out / name)
+    best = summary[algos[0]].get("best_run") or sweep.run_name(algos[0], seeds[0])
+    run = report.load(sweep_dir / best)
+    report.report(run, seed=seed, log=lambda line: print(f"{env}: {line}"))
+    shutil.copyfile(run.path / "plots" / "gallery.png", out / f"gallery_{env}.png")
+    if (run.path / "plots" / "trajectories.png").is_file():
+        shutil.copyfile(run.path / "plots" / "trajectories.png", out / f"trajectories_{env}.png")
+    return env, summary
+
+
+def main(argv=None) -> int:
+    p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    p.add_argument("sweeps", type=Path, nargs="+", help="finished sweep directories")
+    p.add_argument("--out", type=Path, default=Path("results"))
+    p.add_argument("--seed", type=int, default=0, help="episode seed of the trajectory figures")
+    args = p.parse_args(argv)
+    args.out.mkdir(parents=True, exist_ok=True)
+    merged = {}
+    try:
+        for s in args.sweeps:
+            env, entry = publish(s, args.out, args.seed)
+            if env in merged:
+                raise evolve.RunError(f"{s}: a second sweep on {env}")
+            merged[env] = entry
+    except evolve.RunError as e:
+        print(f"publish_reproduction: error: {e}", file=sys.stderr)
+        return 2
+    atomic_write_text(args.out / "summary.json", json.dumps(merged, indent=1, sort_keys=True) + "\n")
+    print(f"wrote {args.out}/summary.json ({', '.join(merged)}) and the figures beside it")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
