@@ -22,7 +22,7 @@ def physics_config(settings: list[str]) -> PhysicsConfig:
         name, sep, value = item.partition("=")
         if not sep or not hasattr(default, name):
             raise SystemExit(f"--set {item!r}: expected FIELD=VALUE with a field of PhysicsConfig")
-        kind = type(getattr(default, name))
+        kind = float if getattr(default, name) is None else type(getattr(default, name))
         changes[name] = value.lower() in ("1", "true", "yes") if kind is bool else kind(value)
     return dataclasses.replace(default, **changes)
 

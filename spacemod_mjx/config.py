@@ -135,6 +135,15 @@ class PhysicsConfig:
     Faster tumbling stays bounded (|L| is conserved exactly) but loses
     accuracy."""
 
+    coast_rotation_dt: float | None = None
+    """s, the longest rotation step during the coast; None: rotation_dt.
+    While the wheels hold the attitude the rates are small, and at 0.05 rad/s
+    even a 2 s step errs by about 3e-5 rad over a coast, so the coast, 90 %
+    of an interval, can take far fewer steps than the burn
+    (scripts/rotation_accuracy.py; docs/physics.md#rotation). A body that
+    tumbles in the coast (its wheels saturated) keeps its angular momentum
+    exactly but loses the phase of the tumble sooner."""
+
     thrust_inhibit_angle: float = 0.35
     """rad. Thrust is cut while the attitude error exceeds this, as flight
     software does, so that a body its wheels cannot hold does not fire into a
@@ -207,6 +216,8 @@ class PhysicsConfig:
             raise ValueError(f"thrust_inhibit_angle must be positive, got {self.thrust_inhibit_angle!r}")
         if not self.rotation_dt > 0:
             raise ValueError(f"rotation_dt must be positive, got {self.rotation_dt!r}")
+        if self.coast_rotation_dt is not None and not self.coast_rotation_dt > 0:
+            raise ValueError(f"coast_rotation_dt must be positive or None, got {self.coast_rotation_dt!r}")
         for name in ("burn_substeps", "coast_substeps"):
             if not isinstance(getattr(self, name), int) or getattr(self, name) < 1:
                 raise ValueError(f"{name} must be a positive integer, got {getattr(self, name)!r}")

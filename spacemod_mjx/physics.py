@@ -285,8 +285,9 @@ def _substep(body: Body, phys: PhysicsConfig, fleeing: bool,
         law = None
         if phys.attitude_control and phys.wheel_law_step == "rotation":
             law = _wheel_law(body, phys, *target)
+        dt = phys.rotation_dt if burning or phys.coast_rotation_dt is None else phys.coast_rotation_dt
         q, w = attitude.rotation_step(q, w, torque, body.moments, body.axes, h,
-                                      max(1, math.ceil(h / phys.rotation_dt - 1e-9)), law)
+                                      max(1, math.ceil(h / dt - 1e-9)), law)
     a_e, spent_e = _evader_thrust(state, phys, h) if (burning and fleeing) else (jnp.zeros(3), 0.0)
     pursuer = _translate(state.ref, t, state.pursuer, force / body.mass, h, phys.gravity)
     evader = _translate(state.ref, t, state.evader, a_e, h, phys.gravity)

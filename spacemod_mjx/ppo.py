@@ -232,8 +232,8 @@ def _finite(tree) -> jax.Array:
 
 # -- one member ----------------------------------------------------------------
 
-def _member_fns(env: pursuit.PursuitEnv, cfg: PPOConfig):
-    """(init(key, model, body) -> Member, update(Member, model, body) -> (Member, Curve)) for one member."""
+def member_fns(env: pursuit.PursuitEnv, cfg: PPOConfig) -> "MemberFns":
+    """The functions of one member of a population trained on ``env``'s kind."""
     nets = make_networks(cfg, env.observation_size, env.action_size)
     make_policy = ppo_networks.make_inference_fn(nets)
     optimizer = make_optimizer(cfg)
@@ -271,17 +271,30 @@ def _member_fns(env: pursuit.PursuitEnv, cfg: PPOConfig):
         (params, opt_state, _, _), losses = jax.lax.scan(sgd_step, (params, opt_state, norm, k_sgd), mbs)
         return (params, opt_state, norm, data), losses
 
-    def update(m: Member, model, body):
-        envs = envs_for(model, body)
-        key, k_roll, k_sgd = jax.random.split(m.key, 3)
+    # An update is a rollout, then learning from it; the two are separate
+    # functions so that scripts/profile_update.py can time each alone.
+    def rollout(m: Member, model, body):
+        """(env state, transitions with leaves [T, N, ...]) of one unroll."""
+        k_roll = jax.random.split(m.key, 3)[1]
         policy = make_policy((m.normalizer, m.params.policy))
-        env_state, data = acting.generate_unroll(envs, m.env_state, policy, k_roll, cfg.unroll_length,
-                                                 extra_fields=EXTRA_FIELDS)        # leaves [T, N, ...]
-        ok = _finite((data.observation, data.reward, data.next_observation))
+        return acting.generate_unroll(envs_for(model, body), m.env_state, policy, k_roll, cfg.unroll_length,
+                                      extra_fields=EXTRA_FIELDS)
+
+    def learn(m: Member, data):
+        """(params, opt_state, normalizer, losses [epochs, minibatches]) after
+        the observation statistics and ``num_epochs`` of SGD on ``data``."""
+        k_sgd = jax.random.split(m.key, 3)[2]
         norm = running_statistics.update(m.normalizer, data.observation, std_min_value=STD_MIN)
         batch = jax.tree_util.tree_map(lambda x: jnp.swapaxes(x, 0, 1), data)     # [N, T, ...]
         (params, opt_state, _, _), losses = jax.lax.scan(
             epoch, (m.params, m.opt_state, norm, batch), jax.random.split(k_sgd, cfg.num_epochs))
+        return params, opt_state, norm, losses
+
+    def update(m: Member, model, body):
+        key = jax.random.split(m.key, 3)[0]
+        env_state, data = rollout(m, model, body)
+        ok = _finite((data.observation, data.reward, data.next_observation))
+        params, opt_state, norm, losses = learn(m, data)
         ok = ok & _finite((params, norm.mean, norm.std)) & ~m.failed
         # Finished episodes of this update, in time order.
         ended = (1.0 - data.discount) > 0                                          # [T, N]
@@ -300,7 +313,18 @@ def _member_fns(env: pursuit.PursuitEnv, cfg: PPOConfig):
                       F=fitness(out), loss=jnp.where(ok, jnp.mean(losses), jnp.nan))
         return out, curve
 
-    return init, update, nets
+    return MemberFns(init=init, update=update, rollout=rollout, learn=learn, nets=nets)
+
+
+@dataclasses.dataclass(frozen=True)
+class MemberFns:
+    """One member's functions (unbatched; :func:`population` batches them)."""
+
+    init: Callable      # (key, model, body) -> Member
+    update: Callable    # (Member, model, body) -> (Member, Curve): rollout, then learn
+    rollout: Callable   # (Member, model, body) -> (env state, transitions [T, N, ...])
+    learn: Callable     # (Member, transitions) -> (params, opt_state, normalizer, losses)
+    nets: Any
 
 
 # -- the population ------------------------------------------------------------
@@ -346,7 +370,8 @@ def population(env: pursuit.PursuitEnv, in_axes, cfg: PPOConfig, updates: int | 
     own P / devices members; shared model leaves are replicated. P must be a
     multiple of the device count.
     """
-    init_one, update_one, nets = _member_fns(env, cfg)
+    fns = member_fns(env, cfg)
+    init_one, update_one, nets = fns.init, fns.update, fns.nets
     k = updates or cfg.updates_per_chunk
     over = over or ("map" if jax.default_backend() == "cpu" else "vmap")
     if over not in ("map", "vmap"):

@@ -234,3 +234,25 @@ def test_wheel_law_in_every_rotation_step_frees_the_substeps():
     assert lost > 0.5 and held < 1e-3, (lost, held)
     budget = float(bodies()[2].impulse_budget[1])
     assert float(rec.impulse[1, 4]) == pytest.approx(min(4 * 2 * 50.0 * PHYS.burn_time, budget), rel=1e-5)
+
+
+def test_a_longer_coast_rotation_step_keeps_held_attitudes():
+    # While the wheels hold the attitude the rates stay near the LVLH rate
+    # (1e-3 rad/s), where a 2 s step (one per coast substep instead of eight)
+    # changes the attitude by far less than the hold's own error.
+    coarse = dataclasses.replace(LVLH, coast_rotation_dt=2.0)
+    rec, worst = lvlh_orbit_of_burns(coarse)
+    fine, _ = lvlh_orbit_of_burns(LVLH)
+    assert worst < 1e-3, worst
+    gap = lambda a, b: max(float(np.linalg.norm(np.asarray(attitude.attitude_error(x, y))))
+                           for x, y in zip(a, b))
+    # Under these burns the cross is held; fig1's and the lever's thrust
+    # saturate their wheels, and how a tumble goes on depends on any change of step.
+    assert gap(rec.q[1], fine.q[1]) < 1e-4
+    assert np.allclose(rec.impulse[1], fine.impulse[1], rtol=1e-5)
+    # With no thrust the wheels turn all three with the local frame, the two
+    # lopsided bodies too (the same two programs, other demands).
+    coast = np.zeros((ORBIT_STEPS, 3))
+    coarse_q, fine_q = run(coarse, coast)[1].q, run(LVLH, coast)[1].q
+    for i in range(3):
+        assert gap(coarse_q[i], fine_q[i]) < 1e-4, i

@@ -1,0 +1,99 @@
+"""Where one population-PPO update spends its time: the rollout against the learning.
+
+    python scripts/profile_update.py --population 16 --envs 256 --out results/profile_update.json
+
+An update is a rollout (``unroll_length`` control steps of every env, with
+the policy's inference) followed by learning from it (the observation
+statistics, then ``num_epochs`` x ``num_minibatches`` SGD steps, each with
+GAE inside the loss). This compiles each of the two alone, batched over the
+population exactly as the trainer batches them, and the whole update, and
+times them on the same members and data after a warm-up. It also times an
+update inside the trainer's chunk program (``updates_per_chunk`` updates in
+one call), which is what a generation runs.
+"""
+
+import argparse
+import dataclasses
+import json
+import time
+
+import jax
+import numpy as np
+
+from spacemod_mjx import benchmarks, ppo
+from spacemod_mjx.config import MorphologyConfig, PhysicsConfig, PPOConfig, TaskConfig
+from spacemod_mjx.io import atomic_write_text
+
+
+def timed(fn, args, repeats: int) -> tuple[float, float, object]:
+    """(seconds of the first call, which compiles; median seconds of the next
+    ``repeats``; the output)."""
+    t0 = time.perf_counter()
+    out = jax.block_until_ready(fn(*args))
+    first = time.perf_counter() - t0
+    walls = []
+    for _ in range(repeats):
+        t0 = time.perf_counter()
+        jax.block_until_ready(fn(*args))
+        walls.append(time.perf_counter() - t0)
+    return first, float(np.median(walls)), out
+
+
+if __name__ == "__main__":
+    p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    p.add_argument("--population", type=int, default=16)
+    p.add_argument("--envs", type=int, default=256, help="envs per member (PPOConfig.num_envs)")
+    p.add_argument("--env", default="meenv")
+    p.add_argument("--repeats", type=int, default=5)
+    p.add_argument("--parts", nargs="+", default=["rollout", "learn", "update", "chunk"],
+                   choices=["rollout", "learn", "update", "chunk"],
+                   help="what to time (each compiles a program of its own; learn needs rollout's data)")
+    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--out", default=None)
+    a = p.parse_args()
+    cfg = PPOConfig(num_envs=a.envs)
+    task, phys, morph = TaskConfig(), PhysicsConfig(), MorphologyConfig()
+    genomes = benchmarks.random_genome_list(jax.random.PRNGKey(a.seed), a.population)
+    env, models, in_axes, bodies = ppo.population_setup(genomes, a.env, task, phys, morph)
+    pop = ppo.cached_population(env, in_axes, cfg, cfg.updates_per_chunk)
+    members = pop.init(ppo.member_keys(a.seed, a.population), models, bodies)
+
+    fns = ppo.member_fns(env, cfg)
+    over_pop = (0, in_axes, 0)
+    rollout = jax.jit(jax.vmap(fns.rollout, in_axes=over_pop))
+    learn = jax.jit(jax.vmap(fns.learn))
+    update = jax.jit(jax.vmap(fns.update, in_axes=over_pop))
+    data = None
+
+    rows = {}
+    for name, fn, args in (("rollout", rollout, (members, models, bodies)), ("learn", learn, None),
+                           ("update", update, (members, models, bodies)),
+                           ("chunk", pop.chunk, (members, models, bodies))):
+        if name not in a.parts and not (name == "rollout" and "learn" in a.parts):
+            continue
+        first, wall, out = timed(fn, args or (members, data), a.repeats)
+        if name == "rollout":
+            data = out[1]
+        per_update = wall / (pop.updates if name == "chunk" else 1)
+        rows[name] = {"first_call_s": first, "ms": wall * 1e3, "ms_per_update": per_update * 1e3}
+        print(f"{name:8s} first call {first:6.1f} s   {wall * 1e3:8.2f} ms   {per_update * 1e3:7.2f} ms per update")
+    steps = a.population * cfg.steps_per_update
+    summary = {
+        "device": str(jax.devices()[0].device_kind), "backend": jax.default_backend(),
+        "population": a.population, "envs": a.envs, "env": a.env, "unroll_length": cfg.unroll_length,
+        "sgd_steps_per_update": cfg.num_epochs * cfg.num_minibatches, "rows": rows,
+        "parts": a.parts,
+        "ppo": dataclasses.asdict(cfg), "physics": dataclasses.asdict(phys),
+        "command": f"python scripts/profile_update.py --population {a.population} --envs {a.envs} "
+                   f"--env {a.env} --repeats {a.repeats} --parts {' '.join(a.parts)}",
+    }
+    whole = rows.get("chunk", rows.get("update"))
+    if whole:
+        summary["env_steps_per_s_with_learning"] = steps / (whole["ms_per_update"] / 1e3)
+        line = f"{summary['env_steps_per_s_with_learning']:,.0f} env steps/s with learning"
+        if "rollout" in rows:
+            summary["rollout_share_of_update"] = rows["rollout"]["ms"] / whole["ms_per_update"]
+            line = f"rollout {summary['rollout_share_of_update']:.0%} of an update; " + line
+        print(line)
+    if a.out:
+        atomic_write_text(a.out, json.dumps(summary, indent=1) + "\n")
