@@ -135,12 +135,12 @@ class PhysicsConfig:
     Faster tumbling stays bounded (|L| is conserved exactly) but loses
     accuracy."""
 
-    coast_rotation_dt: float | None = None
+    coast_rotation_dt: float | None = 1.0
     """s, the longest rotation step during the coast; None: rotation_dt.
-    While the wheels hold the attitude the rates are small, and at 0.05 rad/s
-    even a 2 s step errs by about 3e-5 rad over a coast, so the coast, 90 %
-    of an interval, can take far fewer steps than the burn
-    (scripts/rotation_accuracy.py; docs/physics.md#rotation). A body that
+    While the wheels hold the attitude the rates are small (at 0.05 rad/s a
+    1 s step errs by about 1e-5 rad over a coast), so the coast, 90 % of an
+    interval, takes 90 steps instead of 360, and the GPU's control step is
+    1.8x faster (docs/physics.md#rotation, BENCHMARKS.md). A body that
     tumbles in the coast (its wheels saturated) keeps its angular momentum
     exactly but loses the phase of the tumble sooner."""
 
