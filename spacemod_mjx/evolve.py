@@ -517,7 +517,7 @@ def generations(cfg: EvolveConfig, out, resume: bool = False, log: Callable[[str
             for stale in [*out.glob("best/.*"), *out.glob("policies/.*"), *out.glob(".tensorboard.*")]:
                 shutil.rmtree(stale, ignore_errors=True)
         state = _load_latest(out, log)
-        if state.generation > cfg.generations:
+        if state is not None and state.generation > cfg.generations:
             raise RunError(f"{out}: has run {state.generation} generations already; "
                            f"--generations {cfg.generations} would end it before where it is")
         if extended and write:

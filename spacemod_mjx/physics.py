@@ -194,7 +194,9 @@ def actuator_wrench(model: mjx.Model) -> jax.Array:
     MJX's matrix products run at full float32 precision here whatever
     ``jax_default_matmul_precision`` says: on a GPU the default lets XLA use
     TF32, whose 10-bit mantissa put torques off by 2e-3 of their size on an
-    H200. This pass runs once per episode, so its cost does not matter.
+    H200. The pass runs at most once per episode (the trainer's auto-reset
+    carries the matrix over to the next episode of the same body), so its
+    cost does not matter.
     """
     with jax.default_matmul_precision("highest"):
         data = mjx.make_data(model)

@@ -127,9 +127,9 @@ class AutoReset(Env):
     action_size = property(lambda self: self.env.action_size)
     backend = property(lambda self: self.env.backend)
 
-    def _fresh(self, key) -> State:
+    def _fresh(self, key, wrench=None) -> State:
         k_reset, k_next = jax.random.split(key)
-        s = self.env.reset(k_reset)
+        s = self.env.reset(k_reset, wrench)
         zero = jnp.zeros((), jnp.float32)
         return s.replace(info={**s.info, "reset_key": k_next, "episode_return": zero,
                                "ended_return": zero, "ended_success": zero, "ended_fuel": zero})
@@ -141,7 +141,10 @@ class AutoReset(Env):
         s = self.env.step(state, action)
         ret = state.info["episode_return"] + s.reward
         k_now, k_next = jax.random.split(state.info["reset_key"])
-        fresh = self._fresh(k_now)
+        # A fresh start is drawn at every step (and kept where the episode
+        # ended); the body is the same, so its wrench is taken from the state
+        # instead of from an MJX pass per actuator in every step.
+        fresh = self._fresh(k_now, s.pipeline_state.wrench)
         done = s.done > 0
         pick = lambda a, b: jax.tree_util.tree_map(lambda x, y: jnp.where(done, x, y), a, b)
         info = {**s.info, "reset_key": k_next, "episode_return": jnp.where(done, 0.0, ret),

@@ -42,8 +42,10 @@ def drift_free_velocity(ref: orbit.ReferenceOrbit, rho):
 
 
 def initial_state(key, model: mjx.Model, phys: PhysicsConfig = PhysicsConfig(),
-                  distance: float = 50_000.0, velocity: str = "drift_free") -> SimState:
-    """A fresh episode of the robot ``model`` (its padded template): key first."""
+                  distance: float = 50_000.0, velocity: str = "drift_free", wrench=None) -> SimState:
+    """A fresh episode of the robot ``model`` (its padded template): key first.
+    ``wrench``: the model's :func:`physics.actuator_wrench` [6, A], if known
+    (it depends on the body alone, and costs an MJX pass per actuator)."""
     k_ref, k_dir = jax.random.split(key)
     ref = orbit.random_reference_orbit(k_ref, phys.orbit_radius)
     u = jax.random.normal(k_dir, (3,))
@@ -59,7 +61,7 @@ def initial_state(key, model: mjx.Model, phys: PhysicsConfig = PhysicsConfig(),
         pursuer=orbit.rel_state(rho, v), evader=orbit.rel_state(jnp.zeros(3), jnp.zeros(3)),
         q=IDENTITY, w=jnp.zeros(3), q_target=IDENTITY, impulse=jnp.array(0.0, jnp.float32),
         evader_impulse=jnp.array(0.0, jnp.float32),
-        wrench=physics.actuator_wrench(model),
+        wrench=physics.actuator_wrench(model) if wrench is None else wrench,
     )
     # The body starts on its attitude target, turning with it.
     q, rate = physics.attitude_target(state, 0.0, phys)

@@ -118,6 +118,18 @@ def test_a_run_extended_on_resume_is_the_longer_run(tmp_path):
         run(out, dataclasses.replace(CFG, generations=2), resume=True)
 
 
+def test_a_run_killed_before_its_first_checkpoint_resumes(tmp_path):
+    def crashing(seed, genomes):
+        raise Boom()
+
+    out = tmp_path / "crash"
+    with pytest.raises(Boom):
+        evolve.run(CFG, out, crashing, log=lambda s: None)
+    run(out, dataclasses.replace(CFG, generations=2), resume=True)
+    run(tmp_path / "clean", dataclasses.replace(CFG, generations=2))
+    assert (out / "generations.jsonl").read_bytes() == (tmp_path / "clean" / "generations.jsonl").read_bytes()
+
+
 def test_truncated_newest_checkpoint_falls_back(tmp_path):
     out = tmp_path / "run"
     run(out, dataclasses.replace(CFG, generations=2))

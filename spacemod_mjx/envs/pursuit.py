@@ -111,14 +111,16 @@ class PursuitEnv(Env):
     def backend(self) -> str:
         return "mjx"
 
-    def reset(self, rng: jax.Array) -> State:
+    def reset(self, rng: jax.Array, wrench=None) -> State:
+        """A fresh episode. ``wrench``: this body's actuator wrench [6, A]
+        from an earlier state, which saves the reset its MJX pass."""
         distance = self.task.start_distance
         if self.training and self.task.train_start_distance_min > 0:
             rng, k_d = jax.random.split(rng)
             lo, hi = jnp.log(self.task.train_start_distance_min), jnp.log(self.task.start_distance)
             distance = jnp.exp(jax.random.uniform(k_d, minval=lo, maxval=hi))
         sim = scenario.initial_state(rng, self.model, self.phys,
-                                     distance, self.task.start_velocity)
+                                     distance, self.task.start_velocity, wrench)
         zero = jnp.zeros((), jnp.float32)
         metrics = {"distance": physics.separation(sim), "fuel_used": zero, "success": zero,
                    "out_of_bounds": zero, "time": zero}
