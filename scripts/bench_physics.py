@@ -23,7 +23,10 @@ def physics_config(settings: list[str]) -> PhysicsConfig:
         if not sep or not hasattr(default, name):
             raise SystemExit(f"--set {item!r}: expected FIELD=VALUE with a field of PhysicsConfig")
         kind = float if getattr(default, name) is None else type(getattr(default, name))
-        changes[name] = value.lower() in ("1", "true", "yes") if kind is bool else kind(value)
+        if value.lower() == "none":
+            changes[name] = None        # an optional field (coast_rotation_dt)
+        else:
+            changes[name] = value.lower() in ("1", "true", "yes") if kind is bool else kind(value)
     return dataclasses.replace(default, **changes)
 
 
