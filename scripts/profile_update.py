@@ -59,19 +59,20 @@ if __name__ == "__main__":
     members = pop.init(ppo.member_keys(a.seed, a.population), models, bodies)
 
     fns = ppo.member_fns(env, cfg)
-    over_pop = (0, in_axes, 0)
-    rollout = jax.jit(jax.vmap(fns.rollout, in_axes=over_pop))
+    # The keys an update gives its two halves.
+    _, k_roll, k_sgd = (jax.vmap(lambda k: jax.random.split(k, 3))(members.key)).swapaxes(0, 1)
+    rollout = jax.jit(jax.vmap(fns.rollout, in_axes=(0, 0, in_axes, 0)))
     learn = jax.jit(jax.vmap(fns.learn))
-    update = jax.jit(jax.vmap(fns.update, in_axes=over_pop))
+    update = jax.jit(jax.vmap(fns.update, in_axes=(0, in_axes, 0)))
     data = None
 
     rows = {}
-    for name, fn, args in (("rollout", rollout, (members, models, bodies)), ("learn", learn, None),
+    for name, fn, args in (("rollout", rollout, (k_roll, members, models, bodies)), ("learn", learn, None),
                            ("update", update, (members, models, bodies)),
                            ("chunk", pop.chunk, (members, models, bodies))):
         if name not in a.parts and not (name == "rollout" and "learn" in a.parts):
             continue
-        first, wall, out = timed(fn, args or (members, data), a.repeats)
+        first, wall, out = timed(fn, args or (k_sgd, members, data), a.repeats)
         if name == "rollout":
             data = out[1]
         per_update = wall / (pop.updates if name == "chunk" else 1)

@@ -17,7 +17,9 @@ Writes, per environment E:
                         middle and last generation (Fig. 6)
     trajectories_E.png  that run's first and final best body flying one
                         episode from the same start (Fig. 8)
-and summary.json: {E: {algo: {...}}} merged over the sweeps.
+and summary.json: {E: {algo: {...}}} merged over the sweeps, and
+comparison.md: each sweep's table beside the paper's figures, with whether
+the algorithms rank as in the paper.
 """
 
 import argparse
@@ -30,8 +32,9 @@ from spacemod_mjx import evolve, report, sweep
 from spacemod_mjx.io import atomic_write_text
 
 
-def publish(sweep_dir: Path, out: Path, seed: int) -> tuple[str, dict]:
-    """Copy one sweep's figures into ``out``; returns (env, its summary entry)."""
+def publish(sweep_dir: Path, out: Path, seed: int) -> tuple[str, dict, str]:
+    """Copy one sweep's figures into ``out``; returns (env, its summary entry,
+    its comparison with the paper)."""
     base, algos, seeds = sweep.load(sweep_dir)
     env = base.env
     path = sweep_dir / "summary.json"
@@ -48,7 +51,7 @@ def publish(sweep_dir: Path, out: Path, seed: int) -> tuple[str, dict]:
     shutil.copyfile(run.path / "plots" / "gallery.png", out / f"gallery_{env}.png")
     if (run.path / "plots" / "trajectories.png").is_file():
         shutil.copyfile(run.path / "plots" / "trajectories.png", out / f"trajectories_{env}.png")
-    return env, summary
+    return env, summary, sweep.comparison(sweep_dir, base, algos, seeds, {env: summary})
 
 
 def main(argv=None) -> int:
@@ -58,18 +61,22 @@ def main(argv=None) -> int:
     p.add_argument("--seed", type=int, default=0, help="episode seed of the trajectory figures")
     args = p.parse_args(argv)
     args.out.mkdir(parents=True, exist_ok=True)
-    merged = {}
+    merged, sections = {}, []
     try:
         for s in args.sweeps:
-            env, entry = publish(s, args.out, args.seed)
+            env, entry, section = publish(s, args.out, args.seed)
             if env in merged:
                 raise evolve.RunError(f"{s}: a second sweep on {env}")
             merged[env] = entry
+            sections.append(section)
     except evolve.RunError as e:
         print(f"publish_reproduction: error: {e}", file=sys.stderr)
         return 2
     atomic_write_text(args.out / "summary.json", json.dumps(merged, indent=1, sort_keys=True) + "\n")
-    print(f"wrote {args.out}/summary.json ({', '.join(merged)}) and the figures beside it")
+    atomic_write_text(args.out / "comparison.md",
+                      "## Our sweeps beside the paper\n\nWritten by `python scripts/publish_reproduction.py "
+                      + " ".join(str(s) for s in args.sweeps) + f" --out {args.out}`.\n\n" + "\n".join(sections))
+    print(f"wrote {args.out}/summary.json and comparison.md ({', '.join(merged)}) and the figures beside them")
     return 0
 
 

@@ -302,6 +302,7 @@ class Sweep:
             written = sweep.plot(out, base, algos, seeds)
             summary = sweep.summarize(out, states, base, algos, seeds, self.episodes)
             written += sweep.write_summary(out, summary, self.summary)
+            written.append(sweep.write_comparison(out, base, algos, seeds, summary))
         except (evolve.RunError, policy_io.PolicyError) as e:
             raise UserError(str(e)) from None
         for algo, entry in summary[base.env].items():
@@ -338,18 +339,23 @@ def _preset_defaults(args: list[str], command: type, out: str = "{}", resume_fla
         if saved is not None:
             config = dataclasses.replace(config, generations=saved)
     for flag in replaced:
-        if flag in args or any(a.startswith(flag + "=") for a in args):
+        if _flag_index(args, flag) is not None:
             raise UserError(f"{flag}: a {command.__name__.lower()} takes {flag}s (one or more)")
     return command(preset=name, out=Path("runs") / out.format(name), config=config)
 
 
+def _flag_index(args: list[str], flag: str) -> int | None:
+    """Where ``flag`` is given (as ``flag value`` or ``flag=value``), or None."""
+    return next((i for i, a in enumerate(args) if a == flag or a.startswith(flag + "=")), None)
+
+
 def _flag_value(args: list[str], flag: str) -> str | None:
-    for i, a in enumerate(args):
-        if a == flag and i + 1 < len(args):
-            return args[i + 1]
-        if a.startswith(flag + "="):
-            return a.split("=", 1)[1]
-    return None
+    i = _flag_index(args, flag)
+    if i is None:
+        return None
+    if "=" in args[i]:
+        return args[i].split("=", 1)[1]
+    return args[i + 1] if i + 1 < len(args) else None
 
 
 def _saved_generations(directory: Path, command: type) -> int | None:

@@ -305,7 +305,8 @@ def _timing(generation: int, ev: Evaluation, cfg: EvolveConfig) -> dict:
     trained = int(np.count_nonzero(ev.train_seconds))
     steps = trained * cfg.ppo.num_updates * cfg.ppo.steps_per_update
     return {"generation": generation, "individuals": len(ev.F), "train_seconds": seconds,
-            "env_steps_per_s": steps / seconds if seconds > 0 else None}
+            "env_steps_per_s": steps / seconds if seconds > 0 else None,
+            "device": jax.devices()[0].device_kind}
 
 
 def read_timings(run: Path) -> list[dict]:

@@ -110,14 +110,25 @@ def make_optimizer(cfg: PPOConfig):
 # -- auto-reset ---------------------------------------------------------------
 
 class AutoReset(Env):
-    """Restarts an episode as soon as it ends, from a fresh keyed reset.
+    """Restarts an episode as soon as it ends, from a start drawn ahead of time.
 
-    The reset key lives in ``state.info["reset_key"]`` and is split at every
-    step, so the sequence of episodes is a pure function of the first key.
-    ``info`` also carries what the learner needs about the step that just
-    ended an episode (the reset replaces ``obs`` and ``pipeline_state``, not
-    these): ``ended_return`` (the finished episode's undiscounted return),
-    ``ended_success``, ``ended_fuel`` and ``truncation`` (time limit).
+    A start costs as much as an observation (its zero-effort miss is a
+    60-step orbit prediction), so drawing one for every env at every step, to
+    keep it only where an episode ended, made the reset a third of the
+    non-physics work of a step. Instead :meth:`refresh` draws one start per
+    env, kept in ``state.info`` ("start_state", "start_obs"), and the trainer
+    calls it once per unroll; an episode that ends in the unroll restarts from
+    its env's start. The starts have the distribution of :meth:`reset`'s;
+    only an env that ends two episodes in one unroll begins both next ones
+    from the same start.
+
+    The key of the starts lives in ``state.info["reset_key"]`` and is split
+    at every refresh, so the sequence of episodes is a pure function of the
+    first key. ``info`` also carries what the learner needs about the step
+    that just ended an episode (the restart replaces ``obs`` and
+    ``pipeline_state``, not these): ``ended_return`` (the finished episode's
+    undiscounted return), ``ended_success``, ``ended_fuel`` and
+    ``truncation`` (time limit).
     """
 
     def __init__(self, env: pursuit.PursuitEnv):
@@ -127,30 +138,35 @@ class AutoReset(Env):
     action_size = property(lambda self: self.env.action_size)
     backend = property(lambda self: self.env.backend)
 
-    def _fresh(self, key, wrench=None) -> State:
-        k_reset, k_next = jax.random.split(key)
-        s = self.env.reset(k_reset, wrench)
-        zero = jnp.zeros((), jnp.float32)
-        return s.replace(info={**s.info, "reset_key": k_next, "episode_return": zero,
-                               "ended_return": zero, "ended_success": zero, "ended_fuel": zero})
-
     def reset(self, rng) -> State:
-        return self._fresh(rng)
+        k_first, k_starts = jax.random.split(rng)
+        s = self.env.reset(k_first)
+        zero = jnp.zeros((), jnp.float32)
+        s = s.replace(info={**s.info, "reset_key": k_starts, "episode_return": zero,
+                            "ended_return": zero, "ended_success": zero, "ended_fuel": zero})
+        return self.refresh(s)
+
+    def refresh(self, state: State) -> State:
+        """The same state with a new start drawn for the next episode."""
+        k_now, k_next = jax.random.split(state.info["reset_key"])
+        # The body is the same, so its wrench is taken from the state instead
+        # of from an MJX pass per actuator.
+        start = self.env.reset(k_now, state.pipeline_state.wrench)
+        return state.replace(info={**state.info, "reset_key": k_next,
+                                   "start_state": start.pipeline_state, "start_obs": start.obs})
 
     def step(self, state: State, action) -> State:
         s = self.env.step(state, action)
         ret = state.info["episode_return"] + s.reward
-        k_now, k_next = jax.random.split(state.info["reset_key"])
-        # A fresh start is drawn at every step (and kept where the episode
-        # ended); the body is the same, so its wrench is taken from the state
-        # instead of from an MJX pass per actuator in every step.
-        fresh = self._fresh(k_now, s.pipeline_state.wrench)
         done = s.done > 0
         pick = lambda a, b: jax.tree_util.tree_map(lambda x, y: jnp.where(done, x, y), a, b)
-        info = {**s.info, "reset_key": k_next, "episode_return": jnp.where(done, 0.0, ret),
+        info = {**s.info, "episode_return": jnp.where(done, 0.0, ret),
                 "ended_return": ret, "ended_success": s.metrics["success"], "ended_fuel": s.metrics["fuel_used"]}
-        return s.replace(pipeline_state=pick(fresh.pipeline_state, s.pipeline_state),
-                         obs=jnp.where(done, fresh.obs, s.obs), info=info)
+        # The wrench is the body's, the same in every episode, and is left out
+        # of the pick: passed through unchanged it stays loop-invariant, and
+        # XLA hoists what the physics derives from it out of the rollout.
+        sim = pick(state.info["start_state"], s.pipeline_state).replace(wrench=s.pipeline_state.wrench)
+        return s.replace(pipeline_state=sim, obs=jnp.where(done, state.info["start_obs"], s.obs), info=info)
 
 
 EXTRA_FIELDS = ("truncation", "ended_return", "ended_success", "ended_fuel")
@@ -171,6 +187,9 @@ class _Batched(Env):
 
     def step(self, state, action):
         return jax.vmap(self.env.step)(state, action)
+
+    def refresh(self, state):
+        return jax.vmap(self.env.refresh)(state)
 
 
 # -- training state -----------------------------------------------------------
@@ -276,28 +295,27 @@ def member_fns(env: pursuit.PursuitEnv, cfg: PPOConfig) -> "MemberFns":
 
     # An update is a rollout, then learning from it; the two are separate
     # functions so that scripts/profile_update.py can time each alone.
-    def rollout(m: Member, model, body):
+    def rollout(key, m: Member, model, body):
         """(env state, transitions with leaves [T, N, ...]) of one unroll."""
-        k_roll = jax.random.split(m.key, 3)[1]
         policy = make_policy((m.normalizer, m.params.policy))
-        return acting.generate_unroll(envs_for(model, body), m.env_state, policy, k_roll, cfg.unroll_length,
+        envs = envs_for(model, body)
+        return acting.generate_unroll(envs, envs.refresh(m.env_state), policy, key, cfg.unroll_length,
                                       extra_fields=EXTRA_FIELDS)
 
-    def learn(m: Member, data):
+    def learn(key, m: Member, data):
         """(params, opt_state, normalizer, losses [epochs, minibatches]) after
         the observation statistics and ``num_epochs`` of SGD on ``data``."""
-        k_sgd = jax.random.split(m.key, 3)[2]
         norm = running_statistics.update(m.normalizer, data.observation, std_min_value=STD_MIN)
         batch = jax.tree_util.tree_map(lambda x: jnp.swapaxes(x, 0, 1), data)     # [N, T, ...]
         (params, opt_state, _, _), losses = jax.lax.scan(
-            epoch, (m.params, m.opt_state, norm, batch), jax.random.split(k_sgd, cfg.num_epochs))
+            epoch, (m.params, m.opt_state, norm, batch), jax.random.split(key, cfg.num_epochs))
         return params, opt_state, norm, losses
 
     def update(m: Member, model, body):
-        key = jax.random.split(m.key, 3)[0]
-        env_state, data = rollout(m, model, body)
+        key, k_roll, k_sgd = jax.random.split(m.key, 3)
+        env_state, data = rollout(k_roll, m, model, body)
         ok = _finite((data.observation, data.reward, data.next_observation))
-        params, opt_state, norm, losses = learn(m, data)
+        params, opt_state, norm, losses = learn(k_sgd, m, data)
         ok = ok & _finite((params, norm.mean, norm.std)) & ~m.failed
         # Finished episodes of this update, in time order.
         ended = (1.0 - data.discount) > 0                                          # [T, N]
@@ -325,8 +343,8 @@ class MemberFns:
 
     init: Callable      # (key, model, body) -> Member
     update: Callable    # (Member, model, body) -> (Member, Curve): rollout, then learn
-    rollout: Callable   # (Member, model, body) -> (env state, transitions [T, N, ...])
-    learn: Callable     # (Member, transitions) -> (params, opt_state, normalizer, losses)
+    rollout: Callable   # (key, Member, model, body) -> (env state, transitions [T, N, ...])
+    learn: Callable     # (key, Member, transitions) -> (params, opt_state, normalizer, losses)
     nets: Any
 
 

@@ -15,6 +15,8 @@ SWEEP/
                     it; spacemod evolve --resume continues it alone)
   summary.json      per algorithm, over the seeds: final best and mean fitness;
                     the best body's policy on fresh episodes (written at the end)
+  comparison.md     the same beside the paper's figures, and whether the
+                    algorithms rank as in the paper (written at the end)
   plots/            fitness_<env>.png (the first algorithm, seed spread),
                     bodies_<env>.png (each algorithm's best body, paper Fig. 11)
                     and frameworks_<env>.png (every algorithm, paper Fig. 12)
@@ -199,6 +201,73 @@ def write_summary(out, summary: dict, merge_into: Path | None = None) -> list[Pa
         atomic_write_text(merge_into, text({**merged, **summary}))
         written.append(Path(merge_into))
     return written
+
+
+PAPER = {
+    "meenv": {"ega": (156.1, 200.7), "ga": (None, 187.1), "random": (None, 139.1)},
+    "feenv": {"ega": (169.0, 318.0)},
+}
+"""The paper's best MA (first generation, last generation) per framework
+(Luo et al. 2025, sections 4.2 and 4.3); None where it gives no figure."""
+
+
+def comparison(out, base: EvolveConfig, algos: Sequence[str], seeds: Sequence[int], summary: dict) -> str:
+    """A Markdown section comparing a finished sweep with the paper: per
+    algorithm the best fitness of the first and the last generation over the
+    seeds, the best body's outcome on fresh episodes, and whether the mean
+    final best fitness orders the algorithms as the paper's (EGA > GA+PPO >
+    Random+PPO). ``summary`` is :func:`summarize`'s."""
+    from spacemod_mjx import report
+
+    out, env = Path(out), base.env
+    entries = summary[env]
+    fmt = lambda x: "-" if x is None or not np.isfinite(x) else f"{x:.1f}"
+    spread = lambda xs: (f"{np.mean(xs):.1f} ± {np.std(xs):.1f}" if len(xs) > 1 else fmt(xs[0])) if xs else "-"
+    lines = [f"### {env.upper()}: {len(seeds)} seed(s) x {base.generations} generations, "
+             f"P = {base.population}, {base.children} children, {base.ppo.total_steps:,} PPO steps each",
+             "",
+             "| framework | best, first generation (mean over seeds) | final best per seed | final best, mean ± sd "
+             "| final mean, mean | best body on fresh episodes | paper best MA |",
+             "| --- | --- | --- | --- | --- | --- | --- |"]
+    finals, seconds, devices = {}, 0.0, set()
+    for algo in algos:
+        e = entries[algo]
+        firsts, best = [], [b for b in e["final_best_fitness"] if b is not None]
+        for seed in seeds:
+            run_dir = out / run_name(algo, seed)
+            firsts.append(float(report.fitness_curves(report.load(run_dir))[1][0]))
+            for t in evolve.read_timings(run_dir):
+                seconds += t.get("train_seconds") or 0.0
+                devices.update([t["device"]] if t.get("device") else [])
+        finals[algo] = float(np.mean(best)) if best else float("nan")
+        first_gen = [f for f in firsts if np.isfinite(f)]
+        outcome = "-"
+        if e.get("best_success_rate") is not None:
+            outcome = (f"success {e['best_success_rate']:.2f}, fuel {e['best_fuel_used']:.2f} kg "
+                       f"({e['eval_episodes']} episodes; {e['best_run']}, id {e['best_id']})")
+        paper = PAPER.get(env, {}).get(algo)
+        paper_text = "-" if paper is None else (fmt(paper[1]) if paper[0] is None else f"{paper[0]} → {paper[1]}")
+        finite_means = [m for m in e["final_mean_fitness"] if m is not None]
+        lines.append(f"| {ALGORITHM_NAMES[algo]} | {fmt(np.mean(first_gen) if first_gen else None)} "
+                     f"| {', '.join(fmt(b) for b in e['final_best_fitness'])} | {spread(best)} "
+                     f"| {fmt(np.mean(finite_means) if finite_means else None)} | {outcome} | {paper_text} |")
+    order = [a for a in ("ega", "ga", "random") if a in finals]
+    lines.append("")
+    if len(order) > 1:
+        ranked = sorted(order, key=lambda a: -finals[a] if np.isfinite(finals[a]) else np.inf)
+        text = " > ".join(f"{ALGORITHM_NAMES[a]} ({fmt(finals[a])})" for a in ranked)
+        verdict = "the paper's order" if ranked == order else "not the paper's order (EGA > GA+PPO > Random+PPO)"
+        lines.append(f"Mean final best fitness: {text}: {verdict}.")
+    lines.append(f"Inner-loop wall time of all runs together: {seconds / 60:.1f} min"
+                 + (f" on {', '.join(sorted(devices))}" if devices else "") + " (timings.jsonl).")
+    return "\n".join(lines) + "\n"
+
+
+def write_comparison(out, base: EvolveConfig, algos: Sequence[str], seeds: Sequence[int], summary: dict) -> Path:
+    """SWEEP/comparison.md (:func:`comparison`)."""
+    path = Path(out) / "comparison.md"
+    atomic_write_text(path, comparison(out, base, algos, seeds, summary))
+    return path
 
 
 def plot(out, base: EvolveConfig, algos: Sequence[str], seeds: Sequence[int]) -> list[Path]:

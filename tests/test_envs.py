@@ -29,12 +29,18 @@ def jitted(name="feenv", phys=PhysicsConfig(), task=TASK):
     return jax.jit(e.reset), jax.jit(e.step)
 
 
-def place(state, rho_p, v_p, rho_e=(0.0, 0.0, 0.0), v_e=(0.0, 0.0, 0.0)):
-    """A hand-set state: positions and velocities relative to the reference point."""
+@functools.lru_cache(maxsize=None)
+def with_sim(name="feenv", phys=PhysicsConfig(), task=TASK):
+    return jax.jit(env(name, phys, task).with_sim)
+
+
+def place(state, rho_p, v_p, rho_e=(0.0, 0.0, 0.0), v_e=(0.0, 0.0, 0.0), of=("feenv",)):
+    """A hand-set state: positions and velocities relative to the reference
+    point, for the env of ``env(*of)``."""
     sim = state.pipeline_state
     sim = sim.replace(pursuer=orbit.rel_state(jnp.asarray(rho_p), jnp.asarray(v_p)),
                       evader=orbit.rel_state(jnp.asarray(rho_e), jnp.asarray(v_e)))
-    return state.replace(pipeline_state=sim, metrics={**state.metrics, "distance": physics.separation(sim)})
+    return with_sim(*of)(state, sim)
 
 
 def test_reset_and_step_jit_with_documented_shapes():
@@ -105,14 +111,17 @@ def test_closing_distance_is_rewarded_and_opening_punished():
     reset, step = jitted(task=task)
     s = reset(jax.random.PRNGKey(3))
     along = np.asarray(s.pipeline_state.ref.e2)
-    closing = step(place(s, tuple(along * 20_000.0), tuple(-along * 10.0)), jnp.zeros(3))
-    opening = step(place(s, tuple(along * 20_000.0), tuple(along * 10.0)), jnp.zeros(3))
+    of = ("feenv", PhysicsConfig(), task)
+    closing = step(place(s, tuple(along * 20_000.0), tuple(-along * 10.0), of=of), jnp.zeros(3))
+    opening = step(place(s, tuple(along * 20_000.0), tuple(along * 10.0), of=of), jnp.zeros(3))
     d_close = 20_000.0 - float(closing.metrics["distance"])
+    placed = place(s, tuple(along * 20_000.0), tuple(-along * 10.0), of=of)
+    assert float(env(*of).observed_shaping_distance(placed.obs)) == pytest.approx(20_000.0, rel=1e-6)
     assert d_close > 500.0
     assert float(closing.reward) == pytest.approx(TASK.w_distance * d_close, rel=1e-3)
     assert float(opening.reward) < 0.0
     # Thrust costs omega_2 |u_p|, |u_p| the mean thrust of the burn (at most 50 N here).
-    burn = step(place(s, tuple(along * 20_000.0), tuple(-along * 10.0)), jnp.array([1.0, 0.0, 0.0]))
+    burn = step(place(s, tuple(along * 20_000.0), tuple(-along * 10.0), of=of), jnp.array([1.0, 0.0, 0.0]))
     d_burn = 20_000.0 - float(burn.metrics["distance"])
     thrust = float(burn.metrics["fuel_used"]) * 260.0 * orbit.G0 / PhysicsConfig().burn_time
     assert 10.0 < thrust <= 50.0 + 1e-3
@@ -122,14 +131,15 @@ def test_closing_distance_is_rewarded_and_opening_punished():
 def test_meenv_evader_thrusts_away_at_tmaxe():
     phys = dataclasses.replace(PhysicsConfig(), gravity=False)
     reset, step = jitted("meenv", phys)
-    s = place(reset(jax.random.PRNGKey(4)), (3000.0, 4000.0, 0.0), (0.0, 0.0, 0.0))
+    s = place(reset(jax.random.PRNGKey(4)), (3000.0, 4000.0, 0.0), (0.0, 0.0, 0.0), of=("meenv", phys))
     s2 = step(s, jnp.zeros(3))
     dv = np.asarray(s2.pipeline_state.evader.v)
     away = -np.array([3000.0, 4000.0, 0.0]) / 5000.0
     assert np.allclose(dv, away * 100.0 / 150.0 * phys.burn_time, rtol=1e-4, atol=1e-5)
     # FEEnv's evader stays put.
     reset_f, step_f = jitted("feenv", phys)
-    s3 = step_f(place(reset_f(jax.random.PRNGKey(4)), (3000.0, 4000.0, 0.0), (0.0, 0.0, 0.0)), jnp.zeros(3))
+    s3 = step_f(place(reset_f(jax.random.PRNGKey(4)), (3000.0, 4000.0, 0.0), (0.0, 0.0, 0.0), of=("feenv", phys)),
+                jnp.zeros(3))
     assert np.allclose(np.asarray(s3.pipeline_state.evader.v), 0.0)
 
 
@@ -203,6 +213,8 @@ def test_predicted_miss_shaping_pays_for_a_collision_course():
     s = reset(jax.random.PRNGKey(0))
     miss = jax.jit(e.shaping_distance)
     m0 = float(miss(s.pipeline_state))
+    # The step reads m0 back from the observation (no second orbit prediction).
+    assert float(jax.jit(e.observed_shaping_distance)(s.obs)) == pytest.approx(m0, rel=1e-5)
     s2 = step(s, e.action_for(jax.jit(lambda p: reference.action(e, p))(s.pipeline_state)))
     m1 = float(miss(s2.pipeline_state))
     assert abs(float(s2.metrics["distance"]) - float(s.metrics["distance"])) < 2_000

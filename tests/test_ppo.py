@@ -12,10 +12,12 @@ import os
 import subprocess
 import sys
 
+import flax
 import jax
 import jax.numpy as jnp
 import numpy as np
 import pytest
+from brax.envs.base import State
 
 from spacemod_mjx import cli, genome_json as J, policy_io, ppo
 from spacemod_mjx.config import GenomeConfig, MorphologyConfig, PhysicsConfig, PPOConfig, TaskConfig
@@ -174,6 +176,53 @@ def test_ring_buffer_keeps_the_last_100_in_order():
     assert np.array_equal(got, np.arange(0, 300, 3))
     ring2, _, _ = ppo._push_ring(ring, head, count, jnp.arange(450.0), jnp.ones(450, bool))
     assert np.array_equal(np.sort(np.asarray(ring2)), np.arange(350.0, 450.0))
+
+
+class _Counter:
+    """A stand-in for the pursuit env: an episode is three steps of reward 1
+    from a keyed start x; its obs is (x, steps)."""
+
+    @flax.struct.dataclass
+    class Sim:
+        steps: jax.Array
+        x: jax.Array
+        wrench: jax.Array
+
+    def reset(self, rng, wrench=None):
+        sim = self.Sim(steps=jnp.int32(0), x=jax.random.uniform(rng),
+                       wrench=jnp.ones(2) if wrench is None else wrench)
+        zero = jnp.float32(0)
+        return State(pipeline_state=sim, obs=jnp.stack([sim.x, 0.0]), reward=zero, done=zero,
+                     metrics={"success": zero, "fuel_used": zero}, info={"truncation": zero})
+
+    def step(self, state, action):
+        sim = state.pipeline_state.replace(steps=state.pipeline_state.steps + 1)
+        return state.replace(pipeline_state=sim, obs=jnp.stack([sim.x, sim.steps.astype(jnp.float32)]),
+                             reward=jnp.float32(1), done=(sim.steps >= 3).astype(jnp.float32))
+
+
+def test_auto_reset_restarts_ended_episodes_from_the_start_drawn_ahead():
+    env = ppo.AutoReset(_Counter())
+
+    @jax.jit
+    def unroll(key):
+        s = env.refresh(env.reset(key))
+        return s, jax.lax.scan(lambda s, _: (env.step(s, jnp.zeros(3)),) * 2, s, None, length=7)[1]
+
+    s, traj = unroll(jax.random.PRNGKey(0))
+    start_x = float(s.info["start_obs"][0])
+    assert start_x != float(s.obs[0]) and int(s.info["start_state"].steps) == 0
+    steps, x = np.asarray(traj.pipeline_state.steps), np.asarray(traj.pipeline_state.x)
+    # Ends after steps 3 and 6 (the third step of each episode), restarting both times from the one start.
+    assert list(steps) == [1, 2, 0, 1, 2, 0, 1] and np.allclose(x[2:], start_x)
+    assert np.array_equal(np.asarray(traj.obs)[2], np.asarray(s.info["start_obs"]))
+    assert list(np.asarray(traj.info["ended_return"])) == [1, 2, 3, 1, 2, 3, 1]
+    assert list(np.asarray(traj.info["episode_return"])) == [1, 2, 0, 1, 2, 0, 1]
+    # The next refresh draws another start; the sequence is a function of the first key alone.
+    s2 = jax.jit(env.refresh)(s)
+    assert float(s2.info["start_obs"][0]) != start_x
+    assert not np.array_equal(np.asarray(s2.info["reset_key"]), np.asarray(s.info["reset_key"]))
+    assert leaves_equal(unroll(jax.random.PRNGKey(0)), (s, traj))
 
 
 def test_learning_rate_decays_linearly_to_its_end_value():

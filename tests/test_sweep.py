@@ -113,6 +113,15 @@ def test_summary_and_figures(tmp_path):
     assert set(merged) == {"meenv", "feenv"} and merged["feenv"] == json.loads((out / "summary.json").read_text())["feenv"]
     for path in sweep.plot(out, BASE, ALGOS, SEEDS):
         assert path.stat().st_size > 10_000
+    text = sweep.write_comparison(out, BASE, ALGOS, SEEDS, summary).read_text()
+    rows = {line.split(" | ")[0][2:]: line for line in text.splitlines() if line.startswith("| E") or
+            line.startswith("| R")}
+    assert set(rows) == {"EGA", "Random+PPO"} and "169.0 → 318.0" in rows["EGA"]
+    means = {a: sum(summary["feenv"][a]["final_best_fitness"]) / len(SEEDS) for a in ALGOS}
+    for algo, name in (("ega", "EGA"), ("random", "Random+PPO")):
+        assert f"{name} ({means[algo]:.1f})" in text
+    verdict = "the paper's order." if means["ega"] > means["random"] else "not the paper's order"
+    assert verdict in text and "on cpu" in text.lower()
 
 
 @pytest.mark.parametrize("args, message", [

@@ -72,6 +72,8 @@ from spacemod_mjx._mjx import mjx
 from spacemod_mjx.config import MorphologyConfig, PhysicsConfig, TaskConfig
 
 OBS_SIZE = 37
+REL_POSITION = slice(0, 3)   # in the observation, / start_distance
+MISS = slice(24, 27)         # the zero-effort miss, / start_distance
 VELOCITY_SCALE = 50.0   # m/s
 RATE_SCALE = 1.0        # rad/s
 
@@ -132,7 +134,7 @@ class PursuitEnv(Env):
         sim, info = physics.control_step(self.body, self.phys, self.fleeing, sim0,
                                          self.demand(action))
         closest = self.closest_point(sim)       # shared by the reward and the observation
-        outcome = self.outcome(sim0, sim, info, closest)
+        outcome = self.outcome(sim0, sim, info, closest, state.obs)
         done = outcome["success"] | outcome["out_of_bounds"] | outcome["spent"] | outcome["timeout"]
         truncation = outcome["timeout"] & ~(outcome["success"] | outcome["out_of_bounds"] | outcome["spent"])
         f32 = lambda x: jnp.asarray(x, jnp.float32)
@@ -147,12 +149,21 @@ class PursuitEnv(Env):
     # -- Task ------------------------------------------------------------------
 
     def outcome(self, sim0: physics.SimState, sim: physics.SimState, info: physics.StepInfo,
-                closest=None) -> dict:
+                closest=None, obs0=None) -> dict:
         """Reward and the reasons an episode ends, for one control step
-        (``closest``: :meth:`closest_point` of ``sim``, if already computed)."""
+        (``closest``: :meth:`closest_point` of ``sim``, if already computed;
+        ``obs0``: the observation of ``sim0``, which holds its shaping distance).
+
+        The shaping distance of ``sim0`` is read back from its observation
+        rather than recomputed: the predicted miss is a 60-step orbit
+        prediction, computed for that observation one step earlier. Any
+        wrapper that restarts an episode restores the observation with the
+        simulation state (brax's does), so the two cannot disagree; a state
+        set by hand must get its observation from :meth:`with_sim`."""
         task = self.task
         d0, d1 = physics.separation(sim0), physics.separation(sim)
-        m0, m1 = self.shaping_distance(sim0), self.shaping_distance(sim, closest)
+        m0 = self.shaping_distance(sim0) if obs0 is None else self.observed_shaping_distance(obs0)
+        m1 = self.shaping_distance(sim, closest)
         # Any substep inside the shell counts: at ~10 m/s a pursuer crosses the
         # 900 m shell in a minute and could slip between two control steps.
         success = jnp.any((info.distance > task.d_safe) & (info.distance < task.d_work))
@@ -194,9 +205,24 @@ class PursuitEnv(Env):
             d = physics.separation(sim)
         else:
             d = (self.closest_point(sim) if closest is None else closest)[0]
-        if task.shaping_scale > 0:
-            return task.shaping_scale * jnp.log1p(d / task.shaping_scale)
+        return self._shaped(d)
+
+    def observed_shaping_distance(self, obs):
+        """:meth:`shaping_distance` from an observation [OBS_SIZE] of the state
+        (equal up to float32 round-off: millimetres at 50 km)."""
+        part = REL_POSITION if self.task.shaping == "distance" else MISS
+        return self._shaped(jnp.linalg.norm(obs[part]) * self.task.start_distance)
+
+    def _shaped(self, d):
+        if self.task.shaping_scale > 0:
+            return self.task.shaping_scale * jnp.log1p(d / self.task.shaping_scale)
         return d
+
+    def with_sim(self, state: State, sim: physics.SimState) -> State:
+        """``state`` moved to the simulation state ``sim`` (a start set by
+        hand, for example), with the observation and distance to match."""
+        return state.replace(pipeline_state=sim, obs=self.observe(sim),
+                             metrics={**state.metrics, "distance": physics.separation(sim)})
 
     @property
     def plan(self) -> str:
@@ -230,6 +256,7 @@ class PursuitEnv(Env):
         q_local = jnp.where(q_local[0] < 0, -q_local, q_local)
         w_local = sim.w - attitude.mv(attitude.quat_to_mat(sim.q).T, omega)
         d, vs = self.task.start_distance, VELOCITY_SCALE
+        # REL_POSITION and MISS are where these land.
         return jnp.concatenate([
             r / d, v / vs, v_p / vs, v_e / vs, r_e / d,
             jnp.where(self.body.impulse_budget > 0, fuel_left, 0.0)[None], time_left[None],
