@@ -203,6 +203,8 @@ def write_summary(out, summary: dict, merge_into: Path | None = None) -> list[Pa
     return written
 
 
+ENV_NAMES = {"meenv": "MEEnv", "feenv": "FEEnv"}
+
 PAPER = {
     "meenv": {"ega": (156.1, 200.7), "ga": (None, 187.1), "random": (None, 139.1)},
     "feenv": {"ega": (169.0, 318.0)},
@@ -223,7 +225,7 @@ def comparison(out, base: EvolveConfig, algos: Sequence[str], seeds: Sequence[in
     entries = summary[env]
     fmt = lambda x: "-" if x is None or not np.isfinite(x) else f"{x:.1f}"
     spread = lambda xs: (f"{np.mean(xs):.1f} ± {np.std(xs):.1f}" if len(xs) > 1 else fmt(xs[0])) if xs else "-"
-    lines = [f"### {env.upper()}: {len(seeds)} seed(s) x {base.generations} generations, "
+    lines = [f"### {ENV_NAMES.get(env, env)}: {len(seeds)} seed(s) x {base.generations} generations, "
              f"P = {base.population}, {base.children} children, {base.ppo.total_steps:,} PPO steps each",
              "",
              "| framework | best, first generation (mean over seeds) | final best per seed | final best, mean ± sd "
