@@ -240,7 +240,8 @@ def comparison(out, base: EvolveConfig, algos: Sequence[str], seeds: Sequence[in
             firsts.append(float(report.fitness_curves(report.load(run_dir))[1][0]))
             for t in evolve.read_timings(run_dir):
                 seconds += t.get("train_seconds") or 0.0
-                devices.update([t["device"]] if t.get("device") else [])
+                if t.get("device"):
+                    devices.add(t["device"])
         finals[algo] = float(np.mean(best)) if best else float("nan")
         first_gen = [f for f in firsts if np.isfinite(f)]
         outcome = "-"
