@@ -641,7 +641,14 @@ def main(argv: list[str] | None = None) -> int:
     gone), 2 bad input, 130 interrupted (README, "Exit codes")."""
     args = sys.argv[1:] if argv is None else argv
     try:
-        return parse(args).run()
+        command = parse(args)
+        # The benchmarks report compilation times, the baseline's included,
+        # so they compile afresh.
+        if not isinstance(command, Bench):
+            from spacemod_mjx import compile_cache
+
+            compile_cache.enable()
+        return command.run()
     except UserError as e:
         print(f"spacemod: error: {e}", file=sys.stderr)
         return USER_ERROR

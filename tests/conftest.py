@@ -4,11 +4,34 @@ reuses one executable per shape (JAX compiles each new shape once)."""
 from __future__ import annotations
 
 import functools
+import os
+import shutil
+import tempfile
 from pathlib import Path
 
 import spacemod_mjx  # noqa: F401  (sets XLA_FLAGS before JAX starts its backend)
 import jax
 import pytest
+
+from spacemod_mjx import compile_cache
+
+# One on-disk cache of compiled programs for the session, shared by the tests
+# in this process and by the processes they start (a killed and resumed
+# evolution, the processes of a cluster run), which would otherwise compile
+# the same programs afresh. JAX's own variable, so that scripts which use the
+# library without the command line share it too. A fresh folder, so that no
+# test depends on an earlier session; SPACEMOD_COMPILE_CACHE=off turns it off.
+if os.environ.get(compile_cache.ENV, "").lower() != "off":
+    _CACHE = tempfile.mkdtemp(prefix="spacemod-test-xla-")
+    os.environ["JAX_COMPILATION_CACHE_DIR"] = _CACHE
+    compile_cache.enable()
+else:
+    _CACHE = None
+
+
+def pytest_sessionfinish(session, exitstatus):
+    if _CACHE is not None:
+        shutil.rmtree(_CACHE, ignore_errors=True)
 
 from spacemod_mjx import operators as O
 from spacemod_mjx.config import GenomeConfig

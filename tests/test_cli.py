@@ -2,6 +2,7 @@
 
 import dataclasses
 import json
+import os
 import subprocess
 import sys
 from pathlib import Path
@@ -216,3 +217,44 @@ def test_failures_during_a_run_are_one_line_with_the_way_to_resume(tmp_path, cap
     assert main(["evolve", "--out", str(out)]) == code
     err = capsys.readouterr().err
     assert needle in err and f"spacemod evolve --resume {out}" in err and len(err.strip().splitlines()) == 1
+
+
+def test_commands_but_bench_keep_compiled_programs_on_disk(tmp_path, monkeypatch, capsys):
+    from spacemod_mjx import compile_cache
+
+    calls = []
+    monkeypatch.setattr(compile_cache, "enable", lambda path=None: calls.append(path))
+    assert main(["validate", str(GENOMES / "paper_fig1.json")]) == 0
+    assert calls == [None]
+    assert main(["bench", "--out", str(tmp_path / "missing" / "bench.json")]) == 2
+    assert calls == [None], "bench reports compile times, so it must compile afresh"
+    capsys.readouterr()
+
+    # Where: JAX's own setting first, then ours, then the user's cache folder.
+    monkeypatch.delenv("JAX_COMPILATION_CACHE_DIR", raising=False)
+    monkeypatch.delenv(compile_cache.ENV, raising=False)
+    monkeypatch.setenv("XDG_CACHE_HOME", str(tmp_path / "xdg"))
+    assert compile_cache.default_dir() == tmp_path / "xdg" / "spacemod_mjx" / "xla"
+    monkeypatch.setenv(compile_cache.ENV, str(tmp_path / "own"))
+    assert compile_cache.default_dir() == tmp_path / "own"
+    monkeypatch.setenv(compile_cache.ENV, "off")
+    assert compile_cache.default_dir() is None
+
+
+@pytest.mark.parametrize("setting", ["folder", "off"])
+def test_compile_cache_writes_where_told(tmp_path, setting):
+    # A fresh process: JAX reads the cache folder once, at its first compile.
+    env = {k: v for k, v in os.environ.items() if k != "JAX_COMPILATION_CACHE_DIR"}
+    env["SPACEMOD_COMPILE_CACHE"] = str(tmp_path / "xla") if setting == "folder" else "off"
+    script = ("import jax, jax.numpy as jnp\n"
+              "from spacemod_mjx import compile_cache\n"
+              "compile_cache.MIN_COMPILE_SECONDS = 0.0\n"
+              "print(compile_cache.enable())\n"
+              "jax.jit(lambda x: jnp.sin(x) * 3.0)(jnp.ones(5)).block_until_ready()\n")
+    r = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True, env=env)
+    assert r.returncode == 0, r.stderr
+    if setting == "folder":
+        assert r.stdout.strip() == str(tmp_path / "xla")
+        assert any((tmp_path / "xla").iterdir())
+    else:
+        assert r.stdout.strip() == "None" and not (tmp_path / "xla").exists()
