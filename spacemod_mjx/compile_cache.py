@@ -2,7 +2,7 @@
 
 A population trainer takes 30-100 s to compile on a GPU and minutes on a small
 CPU, and every process pays it again: a resumed evolution, a second sweep of
-the same preset, the benchmarks. JAX can keep the compiled executables on disk,
+the same preset. JAX can keep the compiled executables on disk,
 keyed by the program, its shapes, the backend and the JAX version, so a stale
 entry is never used; it only goes unused. The command line turns it on for the
 process (``spacemod ...``); the library leaves JAX's settings alone, so a
@@ -26,11 +26,16 @@ ENV = "SPACEMOD_COMPILE_CACHE"
 MIN_COMPILE_SECONDS = 1.0
 
 
+def turned_off() -> bool:
+    """Whether ``$SPACEMOD_COMPILE_CACHE`` says not to keep compiled programs."""
+    return os.environ.get(ENV, "").lower() in ("off", "0", "none", "false")
+
+
 def default_dir() -> Path | None:
     """Where the command line keeps compiled programs; None: nowhere."""
-    own = os.environ.get(ENV, "")
-    if own.lower() in ("off", "0", "none", "false"):
+    if turned_off():
         return None
+    own = os.environ.get(ENV, "")
     if own:
         return Path(own).expanduser()
     base = os.environ.get("XDG_CACHE_HOME") or Path.home() / ".cache"

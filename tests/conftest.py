@@ -14,6 +14,12 @@ import jax
 import pytest
 
 from spacemod_mjx import compile_cache
+from spacemod_mjx import operators as O
+from spacemod_mjx.config import GenomeConfig
+
+ROOT = Path(__file__).resolve().parents[1]
+GENOMES = ROOT / "assets" / "genomes"
+POP = 16  # population size used by every batched test
 
 # One on-disk cache of compiled programs for the session, shared by the tests
 # in this process and by the processes they start (a killed and resumed
@@ -21,7 +27,7 @@ from spacemod_mjx import compile_cache
 # the same programs afresh. JAX's own variable, so that scripts which use the
 # library without the command line share it too. A fresh folder, so that no
 # test depends on an earlier session; SPACEMOD_COMPILE_CACHE=off turns it off.
-if os.environ.get(compile_cache.ENV, "").lower() != "off":
+if not compile_cache.turned_off():
     _CACHE = tempfile.mkdtemp(prefix="spacemod-test-xla-")
     os.environ["JAX_COMPILATION_CACHE_DIR"] = _CACHE
     compile_cache.enable()
@@ -32,13 +38,6 @@ else:
 def pytest_sessionfinish(session, exitstatus):
     if _CACHE is not None:
         shutil.rmtree(_CACHE, ignore_errors=True)
-
-from spacemod_mjx import operators as O
-from spacemod_mjx.config import GenomeConfig
-
-ROOT = Path(__file__).resolve().parents[1]
-GENOMES = ROOT / "assets" / "genomes"
-POP = 16  # population size used by every batched test
 
 
 @functools.lru_cache(maxsize=None)

@@ -230,15 +230,16 @@ def test_commands_but_bench_keep_compiled_programs_on_disk(tmp_path, monkeypatch
     assert calls == [None], "bench reports compile times, so it must compile afresh"
     capsys.readouterr()
 
-    # Where: JAX's own setting first, then ours, then the user's cache folder.
+    # Where: our variable's folder, else the user's cache folder; or nowhere.
     monkeypatch.delenv("JAX_COMPILATION_CACHE_DIR", raising=False)
     monkeypatch.delenv(compile_cache.ENV, raising=False)
     monkeypatch.setenv("XDG_CACHE_HOME", str(tmp_path / "xdg"))
     assert compile_cache.default_dir() == tmp_path / "xdg" / "spacemod_mjx" / "xla"
     monkeypatch.setenv(compile_cache.ENV, str(tmp_path / "own"))
     assert compile_cache.default_dir() == tmp_path / "own"
-    monkeypatch.setenv(compile_cache.ENV, "off")
-    assert compile_cache.default_dir() is None
+    for off in ("off", "0"):
+        monkeypatch.setenv(compile_cache.ENV, off)
+        assert compile_cache.turned_off() and compile_cache.default_dir() is None
 
 
 @pytest.mark.parametrize("setting", ["folder", "off"])
