@@ -63,7 +63,8 @@ def test_reset_and_step_jit_with_documented_shapes():
     assert np.allclose(np.asarray(s.obs[34:37]), dv / pursuit.VELOCITY_SCALE, atol=1e-5) and np.linalg.norm(dv) > 1
     off = pursuit.make("feenv", env().model, env().body, dataclasses.replace(TASK, plan="off"))
     obs_off = np.asarray(jax.jit(off.observe)(s.pipeline_state))
-    assert np.array_equal(obs_off[34:37], np.zeros(3)) and np.allclose(obs_off[:34], np.asarray(s.obs[:34]))
+    # The two programs fuse differently: the attitude error's zeros come out as 0 or ~1e-8.
+    assert np.array_equal(obs_off[34:37], np.zeros(3)) and np.allclose(obs_off[:34], np.asarray(s.obs[:34]), atol=1e-6)
     assert env().plan == "fixed" and pursuit.make("meenv", env().model, env().body, TASK).plan == "cheapest"
     # The cheapest plan never asks for more than the fixed one.
     cheap = np.asarray(reference.velocity_to_gain(s.pipeline_state, PhysicsConfig(), reference.PLANS["cheapest"]))
