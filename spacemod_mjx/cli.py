@@ -544,6 +544,26 @@ class Report:
 
 
 @dataclasses.dataclass(frozen=True)
+class Pack:
+    """A small copy of a run or sweep that resumes and reports as the original
+    does: every file but the trained policies no figure reads."""
+
+    source: Annotated[Path, tyro.conf.Positional]
+    """A run directory of spacemod evolve, or a sweep directory of spacemod sweep."""
+    dest: Annotated[Path, tyro.conf.Positional]
+    """Where the copy goes: a new directory, or an empty one."""
+
+    def run(self) -> int:
+        from spacemod_mjx import evolve, pack
+
+        try:
+            pack.pack(self.source, self.dest)
+        except evolve.RunError as e:
+            raise UserError(str(e)) from None
+        return 0
+
+
+@dataclasses.dataclass(frozen=True)
 class Bench:
     """Measure this machine: physics, population training and one generation, against brax's ppo.train."""
 
@@ -597,6 +617,7 @@ COMMANDS = {
     "eval": Eval,
     "render": Render,
     "report": Report,
+    "pack": Pack,
     "bench": Bench,
 }
 

@@ -143,3 +143,42 @@ def test_resume_of_something_else_is_a_one_line_error(tmp_path, capsys):
     assert "another version" in capsys.readouterr().err
     assert main(["sweep", "--resume", str(tmp_path / "none")]) == 2
     assert "not a sweep directory" in capsys.readouterr().err
+
+
+def test_a_packed_sweep_resumes_and_reports_as_the_original(tmp_path, capsys):
+    from spacemod_mjx import report
+
+    longer = dataclasses.replace(BASE, generations=BASE.generations + 1)
+    whole, cut, packed = tmp_path / "whole", tmp_path / "cut", tmp_path / "copies" / "packed"
+    sweep.run(longer, ALGOS, SEEDS, whole, Merging(), log=quiet)
+    sweep.run(BASE, ALGOS, SEEDS, cut, Merging(), log=quiet)
+    wanted = {}
+    for name in sweep.plan(BASE, ALGOS, SEEDS):     # the standin trains nothing: stand-in policies
+        for r in evolve.read_records(cut / name):
+            (cut / name / "policies" / str(r["id"])).mkdir(parents=True, exist_ok=True)
+            (cut / name / "policies" / str(r["id"]) / "policy.json").write_text(str(r["id"]))
+        run = report.load(cut / name)
+        wanted[name] = {str(r["id"]) for r in [run.best(0), run.best(), *report.top_records(run, report.CURVES)]}
+    assert main(["pack", str(cut), str(packed)]) == 0
+    assert "policies kept" in capsys.readouterr().out
+    for name in sweep.plan(BASE, ALGOS, SEEDS):
+        assert {p.name for p in (packed / name / "policies").iterdir()} == wanted[name]
+        assert len(wanted[name]) < len(evolve.read_records(cut / name))
+        same = [p.relative_to(cut) for p in (cut / name).rglob("*") if p.is_file() and "policies" not in p.parts]
+        assert same and all((packed / p).read_bytes() == (cut / p).read_bytes() for p in same)
+    assert (packed / "sweep.json").read_bytes() == (cut / "sweep.json").read_bytes()
+    one = next(iter(wanted))                        # a run alone packs the same way
+    assert main(["pack", str(cut / one), str(tmp_path / "one")]) == 0
+    assert {p.name for p in (tmp_path / "one" / "policies").iterdir()} == wanted[one]
+    sweep.run(longer, ALGOS, SEEDS, packed, Merging(), resume=True, log=quiet)
+    for name in sweep.plan(BASE, ALGOS, SEEDS):
+        assert (packed / name / "generations.jsonl").read_bytes() == (whole / name / "generations.jsonl").read_bytes()
+    # Into a folder that holds something, or from one that is no run: one line, nothing written.
+    for args, message in (([str(cut), str(packed)], "not an empty directory"),
+                          ([str(tmp_path), str(tmp_path / "p2")], "neither a run"),
+                          ([str(cut), str(cut / "inner")], "is inside")):
+        assert main(["pack", *args]) == 2
+        err = capsys.readouterr().err
+        assert message in err and len(err.strip().splitlines()) == 1
+    assert not (tmp_path / "p2").exists() and not (cut / "inner").exists()
+    assert [p.name for p in (tmp_path / "copies").iterdir()] == ["packed"]
