@@ -14,7 +14,10 @@
 # Every step resumes: if the script is stopped (a time limit, a crash), run
 # it again and each sweep continues from its last finished generation.
 # GENERATIONS (default 50, the paper's) may be given lower to stop early and
-# raised on a later call, which extends the finished sweeps.
+# raised on a later call, which extends the finished sweeps. To continue or
+# publish on another machine, move `spacemod pack RUNS/sweep-X COPY` copies
+# (about 1-2 MB a paper-scale run instead of some 80) and give their parent
+# folder as RUNS.
 # One GPU: about 30 min for the MEEnv sweep on an H200 (BENCHMARKS.md), and
 # a third of that for FEEnv.
 set -euo pipefail
