@@ -38,24 +38,6 @@ def kept_policies(run_dir: Path) -> set[str]:
     return {d.name for d in dirs if d is not None}
 
 
-def _copy_run(src: Path, dest: Path) -> tuple[int, int]:
-    """Copy one run directory; returns (policies kept, policies left out)."""
-    keep = kept_policies(src)
-    policies = src / "policies"
-    present = sorted(p.name for p in policies.iterdir() if p.is_dir() and not p.name.startswith(".")) \
-        if policies.is_dir() else []
-
-    def ignore(folder: str, names: list[str]) -> list[str]:
-        skip = [n for n in names if n.startswith(".")]          # another process's unfinished writes
-        if Path(folder) == policies:
-            skip += [n for n in names if n not in keep]
-        return skip
-
-    shutil.copytree(src, dest, ignore=ignore)
-    kept = sum(n in keep for n in present)
-    return kept, len(present) - kept
-
-
 def pack(src, dest, log: Callable[[str], None] = print) -> None:
     """Copy the run or sweep directory ``src`` to ``dest`` (new, or an empty
     folder), leaving out the policies no report reads. The copy is built in a
@@ -72,24 +54,24 @@ def pack(src, dest, log: Callable[[str], None] = print) -> None:
         raise evolve.RunError(f"{dest}: already exists and is not an empty directory")
     if dest.resolve().is_relative_to(src.resolve()):
         raise evolve.RunError(f"{dest}: is inside {src}")
+    runs = [d for d in sorted(src.iterdir()) if d.is_dir() and _is_run(d)] if is_sweep else [src]
+    keep = {run / "policies": kept_policies(run) for run in runs}
+    counts = {"kept": 0, "left out": 0}
+
+    def ignore(folder: str, names: list[str]) -> list[str]:
+        skip = [n for n in names if n.startswith(".")]          # another process's unfinished writes
+        wanted = keep.get(Path(folder))
+        if wanted is not None:
+            out = [n for n in names if n not in wanted and n not in skip]
+            counts["kept"] += len(names) - len(skip) - len(out)
+            counts["left out"] += len(out)
+            skip += out
+        return skip
+
     dest.parent.mkdir(parents=True, exist_ok=True)
     tmp = staging_dir(dest.parent, dest.name)
     try:
-        kept = dropped = 0
-        if is_sweep:
-            for item in sorted(src.iterdir()):
-                if item.name.startswith("."):
-                    continue
-                if item.is_dir() and _is_run(item):
-                    k, d = _copy_run(item, tmp / item.name)
-                    kept, dropped = kept + k, dropped + d
-                elif item.is_dir():
-                    shutil.copytree(item, tmp / item.name)
-                else:
-                    shutil.copy2(item, tmp / item.name)
-        else:
-            shutil.rmtree(tmp)
-            kept, dropped = _copy_run(src, tmp)
+        shutil.copytree(src, tmp, ignore=ignore, dirs_exist_ok=True)
         if dest.exists():
             dest.rmdir()
         os.replace(tmp, dest)
@@ -97,4 +79,4 @@ def pack(src, dest, log: Callable[[str], None] = print) -> None:
         shutil.rmtree(tmp, ignore_errors=True)
         raise
     size = sum(f.stat().st_size for f in dest.rglob("*") if f.is_file())
-    log(f"packed {src} into {dest}: {size / 1e6:.1f} MB, {kept} policies kept, {dropped} left out")
+    log(f"packed {src} into {dest}: {size / 1e6:.1f} MB, {counts['kept']} policies kept, {counts['left out']} left out")
