@@ -24,6 +24,7 @@ batched ``mjx.Model`` for a population of bodies.
 
 from __future__ import annotations
 
+import functools
 import math
 
 import jax
@@ -59,6 +60,9 @@ class Body:
     thrust: jax.Array
 
 
+# One program per genome shape: run op by op, the body's few hundred small
+# operations cost a fresh process ~1.2 s of CPU compiling each first time.
+@functools.partial(jax.jit, static_argnames=("morph", "phys"))
 def body_from_genome(g: G.Genome, morph: MorphologyConfig = MorphologyConfig(),
                      phys: PhysicsConfig = PhysicsConfig()) -> Body:
     mp = morphology.mass_properties(g, morph)

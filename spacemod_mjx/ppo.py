@@ -520,16 +520,18 @@ def varying_leaves(slots: int, morph, phys) -> tuple[str, ...]:
     compiled program (``cached_population``), so it must not change from one
     generation's children to the next.
     """
-    from spacemod_mjx import outer_loop
+    from spacemod_mjx import operators
     from spacemod_mjx.config import GenomeConfig
 
     gcfg = GenomeConfig(max_modules=slots)
-    probe = []
-    for n, size in enumerate(sorted({2, 3, slots // 2, slots})):
-        pop, ok = jax.jit(outer_loop.initial_population, static_argnums=(1, 2, 3))(
-            jax.random.PRNGKey(n), 8, size, gcfg)
-        host = jax.tree_util.tree_map(np.asarray, pop)
-        probe += [jax.tree_util.tree_map(lambda x: x[i], host) for i in np.flatnonzero(np.asarray(ok))]
+    sizes = sorted({2, 3, slots // 2, slots})
+    # Eight bodies of each size from one program with the size traced: a
+    # program per size cost every process that trains ~12 s of CPU compiling.
+    keys = jnp.concatenate([jax.random.split(jax.random.PRNGKey(n), 8) for n in range(len(sizes))])
+    n_modules = jnp.repeat(jnp.asarray(sizes), 8)
+    pop, ok = jax.jit(jax.vmap(lambda k, n: operators.random_genome(k, n, gcfg)))(keys, n_modules)
+    host = jax.tree_util.tree_map(np.asarray, pop)
+    probe = [jax.tree_util.tree_map(lambda x: x[i], host) for i in np.flatnonzero(np.asarray(ok))]
     _, axes = mjcf.batch_models(probe, morph, phys)
     flat = jax.tree_util.tree_flatten_with_path(axes, is_leaf=lambda x: x is None)[0]
     return tuple(jax.tree_util.keystr(path, simple=True, separator=".") for path, ax in flat if ax == 0)
