@@ -95,24 +95,15 @@ def test_population_runs_and_reports_per_update(sharded_run):
     assert finite.any() and np.isfinite(c.success_rate[finite]).all()
 
 
-def test_a_member_depends_on_its_own_body_and_key_only():
-    # The same program with the slots reversed and one neighbour replaced by
-    # another body: every member moves, and each trains bit for bit as before
-    # (an evolution's children share a program with whichever others were bred).
+def test_member_alone_is_bit_identical_to_member_in_population():
     gs, env, models, in_axes, bodies, pop = setup()
     m, _ = clean()
-    order = [3, 2, 1, 0]
-    mr, br = ppo.population_slice(models, in_axes, bodies, order)
-    keys = ppo.member_keys(SEED, 4)[np.asarray(order)]
-    mo, bo = ppo.population_slice(models, in_axes, bodies, [1, 1, 2, 3])      # slot 0 is not member 0
-    moved, _ = run(mr, br, keys)
-    swapped, _ = run(mo, bo, ppo.member_keys(SEED, 4))
-    for slot, i in enumerate(order):
-        assert leaves_equal(member(m.params, i), member(moved.params, slot)), i
-        assert leaves_equal(member(m.normalizer, i), member(moved.normalizer, slot))
-        assert leaves_equal(member(m.ring, i), member(moved.ring, slot))
-    for i in (1, 2, 3):
-        assert leaves_equal(member(m.params, i), member(swapped.params, i)), i
+    i = 2
+    m1, b1 = ppo.population_slice(models, in_axes, bodies, [i])
+    alone, _ = run(m1, b1, ppo.member_keys(SEED, 4)[i:i + 1])
+    assert leaves_equal(member(m.params, i), member(alone.params, 0))
+    assert leaves_equal(member(m.normalizer, i), member(alone.normalizer, 0))
+    assert leaves_equal(member(m.ring, i), member(alone.ring, 0))
 
 
 def test_a_short_chunk_runs_in_the_same_program():
