@@ -19,8 +19,7 @@ def random_bodies(key, population: int, cfg: GenomeConfig = GenomeConfig(), lo: 
     """P random valid genomes with 4..max_modules modules (stacked pytree)."""
     k_n, k_g = jax.random.split(key)
     sizes = jax.random.randint(k_n, (population,), lo, cfg.max_modules + 1)
-    pop, ok = jax.jit(jax.vmap(lambda k, n: operators.random_genome(k, n, cfg)))(
-        jax.random.split(k_g, population), sizes)
+    pop, ok = operators.random_genomes(jax.random.split(k_g, population), sizes, cfg)
     operators.check_bred(ok, "random genomes")
     return pop
 

@@ -8,6 +8,8 @@ wrappers at the bottom turn a failed flag into :class:`BreedingError`.
 
 from __future__ import annotations
 
+import functools
+
 import jax
 import jax.numpy as jnp
 import numpy as np
@@ -131,6 +133,13 @@ def random_genome(key, n, cfg: GenomeConfig = GenomeConfig(), max_attempts: int 
     g0 = _as_jax(G.blank(cfg.max_modules))
     g, ok, _, _ = jax.lax.while_loop(cond, body, (g0, jnp.array(False), jnp.array(0), key))
     return g, ok
+
+
+@functools.partial(jax.jit, static_argnames="cfg")
+def random_genomes(keys, sizes, cfg: GenomeConfig = GenomeConfig()):
+    """:func:`random_genome` for keys [P, 2] and module counts int [P]:
+    (Genome [P], ok [P]). The counts are traced, so one program serves any mix."""
+    return jax.vmap(lambda k, n: random_genome(k, n, cfg))(keys, sizes)
 
 
 # ----------------------------------------------------------------------------

@@ -524,12 +524,11 @@ def varying_leaves(slots: int, morph, phys) -> tuple[str, ...]:
     from spacemod_mjx.config import GenomeConfig
 
     gcfg = GenomeConfig(max_modules=slots)
-    sizes = sorted({2, 3, slots // 2, slots})
-    # Eight bodies of each size from one program with the size traced: a
-    # program per size cost every process that trains ~12 s of CPU compiling.
-    keys = jnp.concatenate([jax.random.split(jax.random.PRNGKey(n), 8) for n in range(len(sizes))])
-    n_modules = jnp.repeat(jnp.asarray(sizes), 8)
-    pop, ok = jax.jit(jax.vmap(lambda k, n: operators.random_genome(k, n, gcfg)))(keys, n_modules)
+    sizes, per_size = sorted({2, 3, slots // 2, slots}), 8
+    # Every size from one program: a program per size cost every process
+    # that trains ~12 s of CPU compiling.
+    keys = jnp.concatenate([jax.random.split(jax.random.PRNGKey(n), per_size) for n in range(len(sizes))])
+    pop, ok = operators.random_genomes(keys, jnp.repeat(jnp.asarray(sizes), per_size), gcfg)
     host = jax.tree_util.tree_map(np.asarray, pop)
     probe = [jax.tree_util.tree_map(lambda x: x[i], host) for i in np.flatnonzero(np.asarray(ok))]
     _, axes = mjcf.batch_models(probe, morph, phys)

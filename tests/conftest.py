@@ -3,7 +3,6 @@ reuses one executable per shape (JAX compiles each new shape once)."""
 
 from __future__ import annotations
 
-import functools
 import os
 import shutil
 import tempfile
@@ -40,17 +39,11 @@ def pytest_sessionfinish(session, exitstatus):
         shutil.rmtree(_CACHE, ignore_errors=True)
 
 
-@functools.lru_cache(maxsize=None)
-def random_population_fn(cfg: GenomeConfig = GenomeConfig()):
-    """jit(vmap(random_genome)) over POP keys and sizes."""
-    return jax.jit(jax.vmap(lambda k, n: O.random_genome(k, n, cfg)))
-
-
 def random_population(seed: int, cfg: GenomeConfig = GenomeConfig(), lo: int = 2, hi: int | None = None):
     hi = cfg.max_modules if hi is None else hi
     k1, k2 = jax.random.split(jax.random.PRNGKey(seed))
     ns = jax.random.randint(k2, (POP,), lo, hi + 1)
-    pop, ok = random_population_fn(cfg)(jax.random.split(k1, POP), ns)
+    pop, ok = O.random_genomes(jax.random.split(k1, POP), ns, cfg)
     return pop, ok, ns
 
 
