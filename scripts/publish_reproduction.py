@@ -1,6 +1,6 @@
 """Collect finished sweeps into results/: the summary and the paper's figures.
 
-    python scripts/publish_reproduction.py runs/sweep-meenv runs/sweep-feenv --out results
+    python scripts/publish_reproduction.py runs/sweep-feenv runs/sweep-meenv --out results
 
 For each sweep (made by ``spacemod sweep``, finished, so that its
 summary.json exists) this copies its figures under the names results/
@@ -15,11 +15,13 @@ Writes, per environment E:
     bodies_E.png        each algorithm's final best body (Fig. 11)
     gallery_E.png       the first algorithm's best body at its first,
                         middle and last generation (Fig. 6)
-    trajectories_E.png  that run's first and final best body flying one
-                        episode from the same start (Fig. 8)
-and summary.json: {E: {algo: {...}}} merged over the sweeps, and
-comparison.md: each sweep's table beside the paper's figures, with whether
-the algorithms rank as in the paper.
+and, over all sweeps:
+    trajectories.png    one row per environment, in the order the sweeps are
+                        given: that run's first and final best body flying
+                        one episode from the same start (Fig. 8)
+    summary.json        {E: {algo: {...}}} merged over the sweeps
+    comparison.md       each sweep's table beside the paper's figures, and
+                        whether the algorithms rank as in the paper
 """
 
 import argparse
@@ -32,9 +34,9 @@ from spacemod_mjx import evolve, report, sweep
 from spacemod_mjx.io import atomic_write_text
 
 
-def publish(sweep_dir: Path, out: Path, seed: int) -> tuple[str, dict, str]:
+def publish(sweep_dir: Path, out: Path, seed: int) -> tuple[str, dict, str, Path | None]:
     """Copy one sweep's figures into ``out``; returns (env, its summary entry,
-    its comparison with the paper)."""
+    its comparison with the paper, the saved trajectories of its best run or None)."""
     base, algos, seeds = sweep.load(sweep_dir)
     env = base.env
     path = sweep_dir / "summary.json"
@@ -49,9 +51,9 @@ def publish(sweep_dir: Path, out: Path, seed: int) -> tuple[str, dict, str]:
     run = report.load(sweep_dir / best)
     report.report(run, seed=seed, log=lambda line: print(f"{env}: {line}"))
     shutil.copyfile(run.path / "plots" / "gallery.png", out / f"gallery_{env}.png")
-    if (run.path / "plots" / "trajectories.png").is_file():
-        shutil.copyfile(run.path / "plots" / "trajectories.png", out / f"trajectories_{env}.png")
-    return env, summary, sweep.comparison(sweep_dir, base, algos, seeds, {env: summary})
+    tracks = run.path / "plots" / "trajectories.npz"
+    return (env, summary, sweep.comparison(sweep_dir, base, algos, seeds, {env: summary}),
+            tracks if tracks.is_file() else None)
 
 
 def main(argv=None) -> int:
@@ -61,17 +63,21 @@ def main(argv=None) -> int:
     p.add_argument("--seed", type=int, default=0, help="episode seed of the trajectory figures")
     args = p.parse_args(argv)
     args.out.mkdir(parents=True, exist_ok=True)
-    merged, sections = {}, []
+    merged, sections, rows = {}, [], []
     try:
         for s in args.sweeps:
-            env, entry, section = publish(s, args.out, args.seed)
+            env, entry, section, tracks = publish(s, args.out, args.seed)
             if env in merged:
                 raise evolve.RunError(f"{s}: a second sweep on {env}")
             merged[env] = entry
             sections.append(section)
+            if tracks is not None:
+                rows.append((f"{env}, episode seed {args.seed}", report.load_tracks(tracks)))
     except evolve.RunError as e:
         print(f"publish_reproduction: error: {e}", file=sys.stderr)
         return 2
+    if rows:
+        report.plot_trajectories(rows, args.out / "trajectories.png")
     atomic_write_text(args.out / "summary.json", json.dumps(merged, indent=1, sort_keys=True) + "\n")
     atomic_write_text(args.out / "comparison.md",
                       "## Our sweeps beside the paper\n\nWritten by `python scripts/publish_reproduction.py "

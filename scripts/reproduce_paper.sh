@@ -42,4 +42,4 @@ sweep() {  # sweep NAME ENV ALGO...
 mkdir -p "$runs"
 sweep sweep-meenv meenv ega ga random
 sweep sweep-feenv feenv ega
-python scripts/publish_reproduction.py "$runs/sweep-meenv" "$runs/sweep-feenv" --out "$out"
+python scripts/publish_reproduction.py "$runs/sweep-feenv" "$runs/sweep-meenv" --out "$out"

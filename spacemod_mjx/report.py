@@ -30,7 +30,7 @@ import numpy as np
 
 from spacemod_mjx import canonical, evolve, genome_json, meshes
 from spacemod_mjx.config import ALGORITHM_NAMES, MorphologyConfig
-from spacemod_mjx.io import atomic_write_text, save_figure
+from spacemod_mjx.io import atomic_write, atomic_write_text, save_figure
 
 TOP = 10            # rows of the table of individuals
 CURVES = 5          # individuals in the training-curve figures
@@ -170,14 +170,50 @@ def episode(policy_dir: Path, seed: int):
     return render.track(env, lambda s: act(s.obs), jax.random.PRNGKey(seed))
 
 
-def plot_trajectories(tracks: list[tuple[str, object]], path, title: str = "") -> None:
+def save_tracks(tracks: list[tuple[str, object]], path) -> None:
+    """The episodes behind a trajectory figure, as npz (label_k, <field>_k arrays)."""
+    arrays = {}
+    for k, (label, tr) in enumerate(tracks):
+        arrays[f"label_{k}"] = np.array(label)
+        for f in dataclasses.fields(tr):
+            arrays[f"{f.name}_{k}"] = np.asarray(getattr(tr, f.name))
+    def write(tmp):
+        with open(tmp, "wb") as f:
+            np.savez_compressed(f, **arrays)
+    atomic_write(path, write)
+
+
+def load_tracks(path) -> list[tuple[str, object]]:
+    """What save_tracks wrote: (label, render.Track) pairs."""
+    from spacemod_mjx import render
+
+    with np.load(path) as z:
+        n = sum(1 for name in z.files if name.startswith("label_"))
+        out = []
+        for k in range(n):
+            kw = {f.name: z[f"{f.name}_{k}"] for f in dataclasses.fields(render.Track)}
+            kw["success"], kw["tank"] = bool(kw["success"]), float(kw["tank"])
+            out.append((str(z[f"label_{k}"]), render.Track(**kw)))
+    return out
+
+
+def plot_trajectories(rows: list[tuple[str, list[tuple[str, object]]]], path) -> None:
     """Pursuer and evader positions relative to the reference point (paper
-    Fig. 8): a 3-D view and the orbit plane (along-track against radial), km.
-    ``tracks``: (label, render.Track) pairs; the same seed gives them the same start."""
+    Fig. 8), one row per (title, tracks): a 3-D view and the orbit plane
+    (along-track against radial), km. ``tracks``: (label, render.Track)
+    pairs of one env; the same seed gives them the same start."""
     plt = _plt()
-    fig = plt.figure(figsize=(11, 4.6), dpi=120)
-    ax3 = fig.add_subplot(1, 2, 1, projection="3d")
-    ax2 = fig.add_subplot(1, 2, 2)
+    fig = plt.figure(figsize=(11, 4.6 * len(rows)), dpi=120)
+    for r, (title, tracks) in enumerate(rows):
+        ax3 = fig.add_subplot(len(rows), 2, 2 * r + 1, projection="3d")
+        ax2 = fig.add_subplot(len(rows), 2, 2 * r + 2)
+        _draw_tracks(ax3, ax2, tracks)
+        ax2.set_title(title, fontsize=10)
+    fig.tight_layout()
+    save_figure(fig, path)
+
+
+def _draw_tracks(ax3, ax2, tracks) -> None:
     for k, (label, tr) in enumerate(tracks):
         p, e = tr.pursuer / 1e3, tr.evader / 1e3
         colour = f"C{k}"
@@ -200,10 +236,6 @@ def plot_trajectories(tracks: list[tuple[str, object]], path, title: str = "") -
     ax2.grid(alpha=0.3)
     ax2.legend(fontsize=7, loc="best")
     ax2.set_aspect("equal", adjustable="datalim")
-    if title:
-        fig.suptitle(title, fontsize=10)
-    fig.tight_layout()
-    save_figure(fig, path)
 
 
 def _curve(policy_dir: Path | None) -> dict | None:
@@ -389,7 +421,8 @@ def report(run: Run, seed: int = 0, trajectories: bool = True,
         if dirs:
             log(f"report: flying {len(dirs)} episode(s) for the trajectories (seed {seed})")
             tracks = [(lab, episode(d, seed)) for lab, d in dirs]
-            plot_trajectories(tracks, plots / "trajectories.png", f"{run.cfg.env}, episode seed {seed}")
+            save_tracks(tracks, plots / "trajectories.npz")
+            plot_trajectories([(f"{run.cfg.env}, episode seed {seed}", tracks)], plots / "trajectories.png")
             figures.append((plots / "trajectories.png",
                             "Pursuer (solid) and evader (dotted) relative to the free-flying reference point "
                             "on the evader's orbit, first and final best body, same start (paper Fig. 8)."))

@@ -111,3 +111,15 @@ def test_cli_report_errors_are_one_line(tmp_path, capsys):
     assert main(["report", str(run.path), "--no-trajectories"]) == 0
     assert "figures in" in capsys.readouterr().out
     assert (run.path / "report.html").exists()
+
+
+def test_saved_tracks_round_trip_and_draw_one_row_per_env(reported, tmp_path):
+    run, _ = reported
+    tracks = report.load_tracks(run.path / "plots" / "trajectories.npz")
+    assert [label for label, _ in tracks][-1].startswith("final best #")
+    label, tr = tracks[-1]
+    assert tr.pursuer.shape == tr.evader.shape == (len(tr.time), 3) and isinstance(tr.success, bool)
+    report.plot_trajectories([("feenv", tracks), ("meenv", tracks[-1:])], tmp_path / "t.png")
+    import matplotlib.image
+
+    assert matplotlib.image.imread(tmp_path / "t.png").shape[0] > 1000 and _not_blank(tmp_path / "t.png")
