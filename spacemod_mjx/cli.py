@@ -282,14 +282,21 @@ class Sweep:
     """Also merge the summary, under the environment's key, into this JSON file
     (results/summary.json holds both environments)."""
     config: Annotated[EvolveConfig, tyro.conf.arg(name="")] = named_preset("smoke")
+    cluster: ClusterConfig = ClusterConfig()
+    """Several processes (hosts) sharing the population, as for evolve; see cluster.py."""
 
     def run(self) -> int:
-        from spacemod_mjx import evolve, policy_io, sweep
-
         if self.episodes < 0:
             raise UserError(f"--episodes must be at least 0, got {self.episodes}")
         if self.summary is not None:
             _check_output(self.summary)
+        from spacemod_mjx import cluster
+
+        cluster.initialize(self.cluster)   # before the imports below, which make arrays
+        from spacemod_mjx import evolve, policy_io, sweep
+
+        writer = cluster.is_writer()
+        log = print if writer else (lambda _: None)
         try:
             if self.resume is not None:
                 (base, algos, seeds), out = sweep.load(self.resume), self.resume
@@ -297,8 +304,13 @@ class Sweep:
             else:
                 base, algos, seeds, out = self.config, self.algos, self.seeds, self.out
                 sweep.plan(base, algos, seeds)
-                _new_run_dir(out)
-            states = sweep.run(base, algos, seeds, out, evolve.ppo_evaluator(base), resume=self.resume is not None)
+                if writer:
+                    _new_run_dir(out)
+            states = sweep.run(base, algos, seeds, out, evolve.ppo_evaluator(base, log),
+                               resume=self.resume is not None, log=log, write=writer)
+            if not writer:
+                # The rest flies the best policies and draws, on this host alone.
+                return 0
             written = sweep.plot(out, base, algos, seeds)
             summary = sweep.summarize(out, states, base, algos, seeds, self.episodes)
             written += sweep.write_summary(out, summary, self.summary)

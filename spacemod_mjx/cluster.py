@@ -1,4 +1,4 @@
-"""Several processes running one evolution, through ``jax.distributed``.
+"""Several processes running one evolution (or sweep), through ``jax.distributed``.
 
 Every process runs the same host program: the same seeds give it the same
 genomes, so each builds the same population arrays, and the population axis

@@ -110,8 +110,12 @@ def load(out: Path) -> tuple[EvolveConfig, list[str], list[int]]:
 
 
 def run(base: EvolveConfig, algos: Sequence[str], seeds: Sequence[int], out, evaluator: evolve.Evaluator,
-        resume: bool = False, log: Callable[[str], None] = print) -> dict[str, evolve.State]:
-    """Run (or resume) every (algorithm, seed) of a sweep into ``out``; returns name -> final State."""
+        resume: bool = False, log: Callable[[str], None] = print, write: bool = True) -> dict[str, evolve.State]:
+    """Run (or resume) every (algorithm, seed) of a sweep into ``out``; returns name -> final State.
+
+    ``write``: False for every process of a cluster but the first, as for
+    :func:`evolve.run`: it trains the same generations and writes nothing.
+    """
     out = Path(out)
     runs = plan(base, algos, seeds)
     if resume:
@@ -120,7 +124,7 @@ def run(base: EvolveConfig, algos: Sequence[str], seeds: Sequence[int], out, eva
         if (dataclasses.replace(saved_base, generations=base.generations), *saved_runs) != \
                 (base, list(algos), [int(s) for s in seeds]):
             raise evolve.RunError(f"{out}: was made with another configuration, algorithms or seeds")
-    else:
+    elif write:
         if out.exists() and any(out.iterdir()):
             raise evolve.RunError(f"{out}: already exists and is not empty; pass --resume to continue it")
         out.mkdir(parents=True, exist_ok=True)
@@ -131,11 +135,12 @@ def run(base: EvolveConfig, algos: Sequence[str], seeds: Sequence[int], out, eva
         # A run the sweep was killed before starting has no config.json yet.
         started = (out / name / "config.json").is_file()
         steppers[name] = evolve.generations(cfg, out / name, resume=resume and started,
-                                            log=lambda line, name=name: log(f"[{name}] {line}"))
+                                            log=lambda line, name=name: log(f"[{name}] {line}"), write=write)
     # Rewritten only once every run has accepted the new number of generations.
     started = lambda: atomic_write_text(out / "sweep.json", json.dumps(_sweep_json(base, algos, seeds), indent=1,
                                                                         sort_keys=True))
-    return lockstep(steppers, evaluator, started if resume and saved_base.generations != base.generations else None)
+    extended = resume and write and saved_base.generations != base.generations
+    return lockstep(steppers, evaluator, started if extended else None)
 
 
 # ----------------------------------------------------------------------------

@@ -39,6 +39,19 @@ def test_two_processes_match_two_devices_of_one(tmp_path):
     assert "generation 0/0" in logs[0] and "generation 0/0" not in logs[1]     # process 0 alone reports
     assert (out / "best" / "policy" / "policy.json").is_file()
 
+    # A sweep of that one run over the same two processes: the same programs
+    # (read from the session's cache), the same records, and only process 0
+    # reports and writes the summary.
+    swept = tmp_path / "sweep"
+    cluster[1] = f"127.0.0.1:{_free_port()}"
+    procs = [_spacemod(["sweep", *FLAGS[1:], "--algos", "ega", "--seeds", "0", "--episodes", "0", "--out", str(swept),
+                        *cluster, "--cluster.process-id", str(i)]) for i in (0, 1)]
+    logs = [p.communicate(timeout=600)[0] for p in procs]
+    assert [p.returncode for p in procs] == [0, 0], "\n".join(log[-1500:] for log in logs)
+    assert (swept / "ega-seed0" / "generations.jsonl").read_bytes() == (out / "generations.jsonl").read_bytes()
+    assert "summary.json" in logs[0] and "sweep of" not in logs[1] and "summary" not in logs[1]
+    assert (swept / "summary.json").is_file()
+
 
 @pytest.mark.parametrize("flags,needle", [
     (["--cluster.num-processes", "2"], "need a coordinator"),
