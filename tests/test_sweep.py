@@ -182,3 +182,39 @@ def test_a_packed_sweep_resumes_and_reports_as_the_original(tmp_path, capsys):
         assert message in err and len(err.strip().splitlines()) == 1
     assert not (tmp_path / "p2").exists() and not (cut / "inner").exists()
     assert [p.name for p in (tmp_path / "copies").iterdir()] == ["packed"]
+
+
+def _finished_sweep(out, base):
+    states = sweep.run(base, ("ega",), (1,), out, Merging(), log=quiet)
+    summary = sweep.summarize(out, states, base, ("ega",), (1,), episodes=0)
+    sweep.write_summary(out, summary)
+    sweep.plot(out, base, ("ega",), (1,))
+    sweep.write_comparison(out, base, ("ega",), (1,), summary)
+
+
+def test_publish_reproduction_merges_finished_sweeps(tmp_path, capsys):
+    import importlib.util
+    from pathlib import Path
+
+    path = Path(__file__).resolve().parents[1] / "scripts" / "publish_reproduction.py"
+    spec = importlib.util.spec_from_file_location("publish_reproduction", path)
+    publish = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(publish)
+    fe, me = tmp_path / "sweep-feenv", tmp_path / "sweep-meenv"
+    _finished_sweep(fe, BASE)
+    _finished_sweep(me, dataclasses.replace(BASE, env="meenv"))
+    out = tmp_path / "results"
+    assert publish.main([str(fe), str(me), "--out", str(out)]) == 0
+    merged = json.loads((out / "summary.json").read_text())
+    assert set(merged) == {"feenv", "meenv"} and merged["meenv"] == json.loads((me / "summary.json").read_text())["meenv"]
+    for name in ("fitness_feenv.png", "fitness_meenv.png", "gallery_feenv.png", "gallery_meenv.png", "comparison.md"):
+        assert (out / name).stat().st_size > 1000, name
+    # Standin runs train no policy, so there are no episodes to draw.
+    assert not (out / "trajectories.png").exists()
+    capsys.readouterr()
+    assert publish.main([str(fe), str(fe), "--out", str(out)]) == 2
+    assert "a second sweep on feenv" in capsys.readouterr().err
+    (me / "summary.json").unlink()
+    assert publish.main([str(me), "--out", str(out)]) == 2
+    err = capsys.readouterr().err
+    assert "has not finished" in err and len(err.strip().splitlines()) == 1
