@@ -26,19 +26,18 @@ POP = 16  # population size used by every batched test
 # the same programs afresh. JAX's own variable, so that scripts which use the
 # library without the command line share it too. A fresh folder, so that no
 # test depends on an earlier session; SPACEMOD_COMPILE_CACHE=off turns it off.
-# Parallel workers (pytest -n) inherit the folder their controller made, so a
-# program compiled by one worker is read by the others; the controller, which
-# made it, removes it.
+# Parallel workers (pytest -n) inherit the variable, so they use the folder
+# their controller made and a program compiled by one worker is read by the
+# others; the controller, which made it, removes it.
 _WORKER = "PYTEST_XDIST_WORKER" in os.environ
 if compile_cache.turned_off():
     _CACHE = None
-elif _WORKER and os.environ.get("SPACEMOD_TEST_CACHE"):
-    _CACHE = os.environ["SPACEMOD_TEST_CACHE"]
-    os.environ["JAX_COMPILATION_CACHE_DIR"] = _CACHE
+elif _WORKER and os.environ.get("JAX_COMPILATION_CACHE_DIR"):
+    _CACHE = os.environ["JAX_COMPILATION_CACHE_DIR"]
     compile_cache.enable()
 else:
     _CACHE = tempfile.mkdtemp(prefix="spacemod-test-xla-")
-    os.environ["JAX_COMPILATION_CACHE_DIR"] = os.environ["SPACEMOD_TEST_CACHE"] = _CACHE
+    os.environ["JAX_COMPILATION_CACHE_DIR"] = _CACHE
     compile_cache.enable()
 
 
