@@ -27,14 +27,22 @@ import jax
 import jax.numpy as jnp
 
 from spacemod_mjx import loops
+from spacemod_mjx.vec import mv, norm
 
 
 def quat_mul(a, b):
-    """Hamilton product a * b: [4] x [4] -> [4]."""
-    aw, av = a[0], a[1:]
-    bw, bv = b[0], b[1:]
-    return jnp.concatenate([jnp.array([aw * bw - jnp.dot(av, bv)]),
-                            aw * bv + bw * av + jnp.cross(av, bv)])
+    """Hamilton product a * b: [4] x [4] -> [4].
+
+    Written out per component: batched, ``jnp.dot`` is a dot_general, which
+    a GPU compiler may run as a library call (and at TF32) between two fused
+    kernels, where products and sums fuse with what surrounds them.
+    """
+    aw, ax, ay, az = a[0], a[1], a[2], a[3]
+    bw, bx, by, bz = b[0], b[1], b[2], b[3]
+    return jnp.stack([aw * bw - (ax * bx + ay * by + az * bz),
+                      aw * bx + bw * ax + (ay * bz - az * by),
+                      aw * by + bw * ay + (az * bx - ax * bz),
+                      aw * bz + bw * az + (ax * by - ay * bx)])
 
 
 def quat_conj(q):
@@ -64,8 +72,12 @@ def mat_to_quat(m):
         jnp.array([m[0, 2] - m[2, 0], m[0, 1] + m[1, 0], 1 + 2 * m[1, 1] - t, m[1, 2] + m[2, 1]]),
         jnp.array([m[1, 0] - m[0, 1], m[0, 2] + m[2, 0], m[1, 2] + m[2, 1], 1 + 2 * m[2, 2] - t]),
     ])
-    q = cands[jnp.argmax(jnp.array([t, m[0, 0], m[1, 1], m[2, 2]]))]
-    q = q / jnp.linalg.norm(q)
+    # The first of the largest, as argmax would pick, but by selects: batched,
+    # an index into the candidates is a gather, a kernel of its own on a GPU.
+    d0, d1, d2 = m[0, 0], m[1, 1], m[2, 2]
+    q = jnp.where((t >= d0) & (t >= d1) & (t >= d2), cands[0],
+                  jnp.where((d0 >= d1) & (d0 >= d2), cands[1], jnp.where(d1 >= d2, cands[2], cands[3])))
+    q = q / norm(q)
     return jnp.where(q[0] < 0, -q, q)
 
 
@@ -75,13 +87,6 @@ def axis_angle(axis, angle):
     return jnp.concatenate([jnp.cos(half)[None], jnp.sin(half) * axis])
 
 
-def mv(m, v):
-    """Matrix [..., k, n] times vector [n] -> [..., k], as products and sums.
-
-    Not ``@``: on a GPU XLA may run a float32 dot at TF32 precision (about
-    1e-3 relative), which would blur every rotation of the dynamics.
-    """
-    return jnp.sum(m * v, axis=-1)
 
 
 def rotate(q, v):
@@ -157,7 +162,7 @@ def rotation_step(q, w, torque, moments, axes, dt, substeps: int = 1, control=No
             return _kick_drift_kick(q, l_p, 0.5 * h * mv(axes.T, tau), moments, axes, h), None
 
         (q, l_p), _ = loops.scan(one, (q, l_p), jnp.arange(substeps, dtype=jnp.float32))
-    q = q / jnp.linalg.norm(q)
+    q = q / norm(q)
     return q, mv(axes, l_p / moments)
 
 
@@ -179,13 +184,19 @@ def _about(q, l_p, i, h, rates, axes):
     c, s = jnp.cos(theta), jnp.sin(theta)
     j, k = (i + 1) % 3, (i + 2) % 3
     lj, lk = l_p[j], l_p[k]
+    if isinstance(i, int):
+        # Built from its components rather than by .at[].set, a scatter that
+        # a GPU compiler leaves as a kernel of its own.
+        out = [None] * 3
+        out[i], out[j], out[k] = l_p[i], c * lj + s * lk, -s * lj + c * lk
+        return q, jnp.stack(out)
     return q, l_p.at[j].set(c * lj + s * lk).at[k].set(-s * lj + c * lk)
 
 
 def _sphere(q, l_p, h, moments, axes):
     """Exact flow of |l|^2 / (2 I_2) for h seconds: the body turns about its
     own momentum at |l| / I_2, which leaves l_p fixed. [4] -> [4]."""
-    size = jnp.linalg.norm(l_p)
+    size = norm(l_p)
     axis = mv(axes, l_p / jnp.maximum(size, 1e-30))
     return quat_mul(q, axis_angle(axis, size * h / moments[1]))
 

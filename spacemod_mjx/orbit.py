@@ -33,7 +33,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from spacemod_mjx import loops
+from spacemod_mjx import loops, vec
 
 MU_EARTH = 3.986004418e14  # m^3/s^2 (EGM2008 / WGS-84 GM)
 G0 = 9.80665  # m/s^2, standard gravity (for I_sp * g0)
@@ -62,9 +62,6 @@ def _mul_pair(x, hi, lo):
 _SIXTH = _pair(1.0 / 6.0)
 
 
-def _dot(a, b):
-    # Not jnp.dot: on GPU a float32 dot_general may run at TF32 precision.
-    return jnp.sum(a * b, axis=-1)
 
 
 def _two_sum(a, b):
@@ -101,7 +98,7 @@ def _dot_minus(x, y, c: float):
     hh = xh * yh  # exact
     s, r1 = _two_sum(hh[0], hh[1])
     s, r2 = _two_sum(s, hh[2])
-    return (s - c) + (r1 + r2 + jnp.sum(xh * yl + xl * yh + xl * yl))
+    return (s - c) + (r1 + r2 + vec.total(xh * yl + xl * yh + xl * yl))
 
 
 def _sqrt(x):
@@ -186,10 +183,10 @@ def reference_orbit_from_point(r0_hat, v_dir, radius: float = R_REF_DEFAULT) -> 
     m, e = np.frexp(n64)
     n_hi = float(np.ldexp(np.round(m * 2.0**8), e - 8))
     e1 = jnp.asarray(r0_hat, jnp.float32)
-    e1 = e1 / jnp.sqrt(_dot(e1, e1))
+    e1 = e1 / jnp.sqrt(vec.dot(e1, e1))
     e2 = jnp.asarray(v_dir, jnp.float32)
-    e2 = e2 - _dot(e2, e1) * e1
-    e2 = e2 / jnp.sqrt(_dot(e2, e2))
+    e2 = e2 - vec.dot(e2, e1) * e1
+    e2 = e2 / jnp.sqrt(vec.dot(e2, e2))
     # Gram matrix of (e1, e2) minus I, exactly enough (~1e-12) to correct it.
     # Without this, |e1| != |e2| and e1.e2 != 0 (~1e-7 each) make a phase
     # ripple at 2n of that size: a bias lasting ~1000 s that cost 0.5 m per
@@ -279,7 +276,7 @@ def _encke_bracket(e_hat, radius, inv_r, rho):
     #   R^3 [g(R e) - g(r)]/mu = r R^3/|r|^3 - R e = -(rho - (F/u) r)
     # so no ~8 m/s^2 terms are ever subtracted. inv_r: (hi, lo) of 1/R.
     # Returns rho - (F/u) r.
-    q = _mul_pair(2.0 * _dot(e_hat, rho) + _mul_pair(_dot(rho, rho), *inv_r), *inv_r)
+    q = _mul_pair(2.0 * vec.dot(e_hat, rho) + _mul_pair(vec.dot(rho, rho), *inv_r), *inv_r)
     u = (1.0 + q) * _sqrt(1.0 + q)
     f = _div(q * (3.0 + q * (3.0 + q)), 1.0 + u)
     return rho - _div(f, 1.0 + f) * (radius * e_hat + rho)
@@ -293,7 +290,7 @@ def differential_gravity(r_ref, rho, mu: float = MU_EARTH) -> jax.Array:
     cancels catastrophically; this one (Battin's f(q), see _encke_bracket) keeps
     ~1e-7 relative accuracy for any |rho|.
     """
-    radius = jnp.sqrt(_dot(r_ref, r_ref))
+    radius = jnp.sqrt(vec.dot(r_ref, r_ref))
     inv_r = 1.0 / radius
     return -(mu * inv_r**3) * _encke_bracket(r_ref * inv_r, radius, (inv_r, 0.0), rho)
 
@@ -415,9 +412,9 @@ def coast_closest_point(ref: ReferenceOrbit, t, a: RelState, b: RelState, horizo
     di, ui = d[i], u[i]
     lo = jnp.where(i > 0, -dt, 0.0)
     hi = jnp.where(i < samples - 1, dt, 0.0)
-    tau = jnp.clip(-_dot(di, ui) / jnp.maximum(_dot(ui, ui), 1e-12), lo, hi)
+    tau = jnp.clip(-vec.dot(di, ui) / jnp.maximum(vec.dot(ui, ui), 1e-12), lo, hi)
     p = di + ui * tau
-    return jnp.sqrt(_dot(p, p)), i.astype(jnp.float32) * dt + tau, p
+    return jnp.sqrt(vec.dot(p, p)), i.astype(jnp.float32) * dt + tau, p
 
 # ----------------------------------------------------------------------------
 # Host helpers (numpy float64). The float64 reference orbit is *defined* from

@@ -32,7 +32,7 @@ import jax.numpy as jnp
 from flax import struct
 from spacemod_mjx._mjx import mjx
 
-from spacemod_mjx import attitude, morphology, orbit
+from spacemod_mjx import attitude, morphology, orbit, vec
 from spacemod_mjx import genome as G
 from spacemod_mjx import mjcf
 from spacemod_mjx.config import MorphologyConfig, PhysicsConfig
@@ -136,7 +136,7 @@ def relative_velocity(state: SimState):
 
 def separation(state: SimState):
     """Pursuer-evader distance, m: []."""
-    return jnp.linalg.norm(relative_position(state))
+    return vec.norm(relative_position(state))
 
 
 def to_local(ref: orbit.ReferenceOrbit, t, rho, v):
@@ -216,7 +216,7 @@ def _evader_thrust(state: SimState, phys: PhysicsConfig, h):
     """The fleeing evader's acceleration [3] and impulse [] over a substep h."""
     away = -relative_position(state)
     scale = jnp.clip((phys.evader_impulse - state.evader_impulse) / (phys.evader_thrust * h + 1e-12), 0.0, 1.0)
-    accel = scale * phys.evader_thrust / phys.evader_mass * away / jnp.maximum(jnp.linalg.norm(away), 1e-6)
+    accel = scale * phys.evader_thrust / phys.evader_mass * away / jnp.maximum(vec.norm(away), 1e-6)
     return accel, scale * phys.evader_thrust * h
 
 
@@ -232,7 +232,7 @@ def _wheel_law(body: Body, phys: PhysicsConfig, q_t, rate_t):
     against the target attitude q_t [4] carried s seconds on at its ECI rate
     rate_t [3]. Sampled once per substep (s = 0), or by the rotation
     integrator in each of its steps (``wheel_law_step`` "rotation")."""
-    speed = jnp.linalg.norm(rate_t)
+    speed = vec.norm(rate_t)
     axis = rate_t / jnp.maximum(speed, 1e-30)
 
     def law(q, w, s, h):
@@ -256,7 +256,7 @@ def _forces(body: Body, phys: PhysicsConfig, state: SimState, t, h, demand, burn
         frame = guidance_frame(state.ref, t, phys)
         bound = jnp.maximum(body.axis_force[0::2], body.axis_force[1::2])
         force = jnp.where(burning, attitude.mv(frame.T, jnp.clip(demand, -1.0, 1.0) * bound), 0.0)
-        request = jnp.linalg.norm(force) * h
+        request = vec.norm(force) * h
         scale = _fuel_scale(body, state, request)
         return force * scale, jnp.zeros(3), scale * request
     q_t, rate_t = target
@@ -268,9 +268,9 @@ def _forces(body: Body, phys: PhysicsConfig, state: SimState, t, h, demand, burn
         # Only the wheels act: their torque is the actuator input itself.
         return jnp.zeros(3), wheels, 0.0
     u = throttles(body, state.q, demand, guidance_frame(state.ref, t, phys))
-    error = jnp.linalg.norm(attitude.attitude_error(state.q, q_t))
+    error = vec.norm(attitude.attitude_error(state.q, q_t))
     u = jnp.where(error > phys.thrust_inhibit_angle, 0.0, u)
-    request = jnp.sum(u) * body.thrust * h
+    request = vec.total(u) * body.thrust * h
     scale = _fuel_scale(body, state, request)
     wrench = attitude.mv(state.wrench, jnp.concatenate([u * scale, wheels]))
     return attitude.mv(attitude.quat_to_mat(state.q), wrench[:3]), wrench[3:], scale * request
@@ -300,7 +300,7 @@ def _substep(body: Body, phys: PhysicsConfig, fleeing: bool,
     state = state.replace(pursuer=pursuer, evader=evader, q=q, w=w,
                           impulse=jnp.minimum(state.impulse + spent, body.impulse_budget),
                           evader_impulse=state.evader_impulse + spent_e)
-    return state, (jnp.asarray(spent, jnp.float32), force * h, jnp.linalg.norm(w), separation(state))
+    return state, (jnp.asarray(spent, jnp.float32), force * h, vec.norm(w), separation(state))
 
 
 def control_step(body: Body, phys: PhysicsConfig, fleeing: bool,

@@ -6,7 +6,9 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from spacemod_mjx import attitude, loops, orbit
+import test_physics
+from spacemod_mjx import attitude, loops, orbit, physics, scenario
+from spacemod_mjx.config import PhysicsConfig
 
 
 def _both(monkeypatch, fn, *args):
@@ -47,3 +49,32 @@ def test_unrolled_coast_prediction_matches_rolled(monkeypatch):
     np.testing.assert_allclose(np.asarray(unrolled[0]), d, rtol=1e-5, atol=1e-2)
     np.testing.assert_allclose(np.asarray(unrolled[1]), t, rtol=1e-5, atol=1e-2)
     np.testing.assert_allclose(np.asarray(unrolled[2]), p, rtol=1e-5, atol=1e-2)
+
+
+def test_unrolled_control_step_matches_rolled(monkeypatch):
+    """A whole control step (burn and coast, a fleeing evader) of three
+    bodies, one of them lopsided and tumbling at 0.7 rad/s: the GPU's form of
+    the step (unrolled, its small products written per component, ``vec``)
+    is the CPU's to float32 round-off. One step, because the tumbling body
+    turns round-off in its attitude (1e-6 rad) into millimetres within two."""
+    model, in_axes, body, _ = test_physics.bodies()
+    phys = PhysicsConfig()
+
+    def one(key, m, b):
+        state = scenario.initial_state(key, m, phys)
+        return physics.control_step(b, phys, True, state, jnp.array([0.7, -0.4, 0.2]))
+
+    run = lambda keys, m, b: jax.vmap(one, in_axes=(0, in_axes, 0))(keys, m, b)
+    rolled, unrolled = _both(monkeypatch, run, jax.random.split(jax.random.PRNGKey(3), 3), model, body)
+    (s0, i0), (s1, i1) = rolled, unrolled
+    whole = lambda hi, lo: np.asarray(hi, np.float64) + np.asarray(lo, np.float64)
+    for who in ("pursuer", "evader"):
+        a, b = getattr(s0, who), getattr(s1, who)
+        np.testing.assert_allclose(whole(a.rho, a.rho_c), whole(b.rho, b.rho_c), rtol=0, atol=5e-3)
+        np.testing.assert_allclose(whole(a.v, a.v_c), whole(b.v, b.v_c), rtol=0, atol=1e-5)
+    np.testing.assert_allclose(np.asarray(s0.q), np.asarray(s1.q), atol=1e-5)
+    np.testing.assert_allclose(np.asarray(s0.w), np.asarray(s1.w), atol=1e-5)
+    np.testing.assert_allclose(np.asarray(s0.impulse), np.asarray(s1.impulse), rtol=1e-5)
+    np.testing.assert_allclose(np.asarray(i0.distance), np.asarray(i1.distance), rtol=0, atol=5e-3)
+    assert float(np.asarray(i0.max_rate)[0]) > 0.5                  # the lopsided one tumbles
+    assert float(np.asarray(s0.impulse)[1]) > 0.0                   # the cross burned
