@@ -87,8 +87,6 @@ def axis_angle(axis, angle):
     return jnp.concatenate([jnp.cos(half)[None], jnp.sin(half) * axis])
 
 
-
-
 def rotate(q, v):
     """Body vector -> world vector: [4], [3] -> [3]."""
     return mv(quat_to_mat(q), v)

@@ -4,14 +4,16 @@ run body by body on the same device (the suite of ``spacemod bench``)."""
 
 from __future__ import annotations
 
+import collections
 import dataclasses
+import re
 import time
 
 import jax
 import jax.numpy as jnp
 import numpy as np
 
-from spacemod_mjx import evolve, mjcf, operators, physics, rollout, scenario
+from spacemod_mjx import evolve, loops, mjcf, operators, physics, rollout, scenario
 from spacemod_mjx.config import GenomeConfig, MorphologyConfig, PhysicsConfig, PPOConfig, TaskConfig
 
 
@@ -91,6 +93,24 @@ def env_throughput(population: int, envs: int, steps: int, seed: int = 0, repeat
         "device": str(jax.devices()[0].device_kind), "backend": jax.default_backend(),
         "physics": dataclasses.asdict(phys),
     }
+
+
+def step_operations(model, in_axes, bodies, phys: PhysicsConfig = PhysicsConfig()) -> collections.Counter:
+    """Operations by kind in the program of one control step of P bodies
+    (batched model, Body[P]), traced with the inner loops unrolled as on a
+    GPU, before XLA's own passes. Needs no GPU: it counts the program, and
+    the count does not depend on P."""
+    p = jax.tree_util.tree_leaves(bodies)[0].shape[0]
+    start = jax.vmap(lambda k, m: scenario.initial_state(k, m, phys), in_axes=(0, in_axes))
+    state = jax.jit(start)(jax.random.split(jax.random.PRNGKey(0), p), model)
+    step = jax.vmap(lambda b, s, d: physics.control_step(b, phys, True, s, d))
+    rolled = loops.unrolled
+    loops.unrolled = lambda: True
+    try:
+        text = jax.jit(step).lower(bodies, state, jnp.zeros((p, 3))).as_text(dialect="hlo")
+    finally:
+        loops.unrolled = rolled
+    return collections.Counter(re.findall(r"= \S+ ([a-z][\w-]*)\(", text))
 
 
 # -- the suite of `spacemod bench` ----------------------------------------------

@@ -62,8 +62,6 @@ def _mul_pair(x, hi, lo):
 _SIXTH = _pair(1.0 / 6.0)
 
 
-
-
 def _two_sum(a, b):
     # Knuth's TwoSum: s + err == a + b exactly. Additions only, so neither FMA
     # contraction nor operand order (|a| < |b| at rho = 0) can break it.

@@ -2,15 +2,12 @@
 
 CI has no GPU, so the unrolled form is forced here on the CPU."""
 
-import collections
-import re
-
 import jax
 import jax.numpy as jnp
 import numpy as np
 
 import test_physics
-from spacemod_mjx import attitude, loops, orbit, physics, scenario
+from spacemod_mjx import attitude, benchmarks, loops, orbit, physics, scenario
 from spacemod_mjx.config import PhysicsConfig
 
 
@@ -83,18 +80,12 @@ def test_unrolled_control_step_matches_rolled(monkeypatch):
     assert float(np.asarray(s0.impulse)[1]) > 0.0                   # the cross burned
 
 
-def test_unrolled_control_step_has_no_dot_scatter_or_gather(monkeypatch):
+def test_unrolled_control_step_has_no_dot_scatter_or_gather():
     """Where a GPU compiles the step, its small products are additions
     (``vec``): a dot_general, a scatter or a gather would end a fused kernel
     in every substep (scripts/step_ops.py counts them all)."""
     model, in_axes, body, _ = test_physics.bodies()
-    phys = PhysicsConfig()
-    state = jax.jit(jax.vmap(lambda k, m: scenario.initial_state(k, m, phys), in_axes=(0, in_axes)))(
-        jax.random.split(jax.random.PRNGKey(0), 3), model)
-    monkeypatch.setattr(loops, "unrolled", lambda: True)
-    step = jax.vmap(lambda b, s, d: physics.control_step(b, phys, True, s, d))
-    text = jax.jit(step).lower(body, state, jnp.zeros((3, 3))).as_text(dialect="hlo")
-    ops = collections.Counter(re.findall(r"= \S+ ([a-z][\w-]*)\(", text))
+    ops = benchmarks.step_operations(model, in_axes, body, PhysicsConfig())
     assert ops["cosine"] > 0                                         # the step is there
     assert {k: ops[k] for k in ("dot", "scatter", "gather")} == {"dot": 0, "scatter": 0, "gather": 0}
     assert ops["reduce"] <= 8                                        # the step's summaries only
