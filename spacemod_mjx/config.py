@@ -125,6 +125,13 @@ class PhysicsConfig:
     longest step at which the wheel law sampled once per substep stays stable
     (see wheel_law_step)."""
 
+    substep_unroll: int = 1
+    """Physics substeps per iteration of the compiled substep loop where the
+    inner loops are unrolled (GPUs, see loops.py); the CPU always runs one.
+    Only how the loop is compiled: the arithmetic and the results are the
+    same. Each iteration costs a fixed launch and trip-count check on a GPU,
+    so larger values trade compile time for a shorter control step."""
+
     rotation_dt: float = 0.25
     """s, the longest step of the rotation integrator; each physics substep is
     split into as many as it needs. The GPU's latency follows the number of
@@ -218,7 +225,7 @@ class PhysicsConfig:
             raise ValueError(f"rotation_dt must be positive, got {self.rotation_dt!r}")
         if self.coast_rotation_dt is not None and not self.coast_rotation_dt > 0:
             raise ValueError(f"coast_rotation_dt must be positive or None, got {self.coast_rotation_dt!r}")
-        for name in ("burn_substeps", "coast_substeps"):
+        for name in ("burn_substeps", "coast_substeps", "substep_unroll"):
             if not isinstance(getattr(self, name), int) or getattr(self, name) < 1:
                 raise ValueError(f"{name} must be a positive integer, got {getattr(self, name)!r}")
 

@@ -32,7 +32,7 @@ import jax.numpy as jnp
 from flax import struct
 from spacemod_mjx._mjx import mjx
 
-from spacemod_mjx import attitude, morphology, orbit, vec
+from spacemod_mjx import attitude, loops, morphology, orbit, vec
 from spacemod_mjx import genome as G
 from spacemod_mjx import mjcf
 from spacemod_mjx.config import MorphologyConfig, PhysicsConfig
@@ -319,7 +319,7 @@ def control_step(body: Body, phys: PhysicsConfig, fleeing: bool,
         def one(state, j):
             t = start + j.astype(jnp.float32) * h
             return _substep(body, phys, fleeing, state, t, h, demand, burning)
-        return jax.lax.scan(one, state, jnp.arange(n))
+        return loops.scan(one, state, jnp.arange(n), unroll=phys.substep_unroll)
 
     state, (imp_b, f_b, rate_b, d_b) = phase(state, phys.burn_substeps, h_burn, t0, True)
     state, (imp_c, f_c, rate_c, d_c) = phase(state, phys.coast_substeps, h_coast, t0 + phys.burn_time, False)

@@ -56,9 +56,11 @@ def test_unrolled_control_step_matches_rolled(monkeypatch):
     bodies, one of them lopsided and tumbling at 0.7 rad/s: the GPU's form of
     the step (unrolled, its small products written per component, ``vec``)
     is the CPU's to float32 round-off. One step, because the tumbling body
-    turns round-off in its attitude (1e-6 rad) into millimetres within two."""
+    turns round-off in its attitude (1e-6 rad) into millimetres within two.
+    Five substeps per loop iteration where unrolled (the rolled CPU loop
+    ignores ``substep_unroll``)."""
     model, in_axes, body, _ = test_physics.bodies()
-    phys = PhysicsConfig()
+    phys = PhysicsConfig(substep_unroll=5)
 
     def one(key, m, b):
         state = scenario.initial_state(key, m, phys)
