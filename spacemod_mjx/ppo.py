@@ -31,7 +31,9 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 import optax
-from brax.envs.base import Env, State
+
+from spacemod_mjx import _mjx  # noqa: F401  (before brax: brax.envs imports MJX, which prints on import)
+from brax.envs.base import Env, State  # noqa: E402
 from brax.training import acting, gradients
 from brax.training.acme import running_statistics, specs
 from brax.training.agents.ppo import losses as ppo_losses

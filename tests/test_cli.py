@@ -70,6 +70,17 @@ def test_console_script_exit_codes_and_no_traceback(tmp_path):
     assert len(r.stderr.strip().splitlines()) == 1
 
 
+def test_imports_print_nothing_to_stdout():
+    # Without the optional warp backend, MJX prints two notices on import,
+    # and brax.envs imports MJX: whichever module reaches it first decides
+    # whether the JSON of `spacemod eval --json` still parses.
+    mods = ["spacemod_mjx.ppo", "spacemod_mjx.envs.pursuit", "spacemod_mjx.policy_io", "spacemod_mjx.baseline"]
+    for m in mods:
+        r = subprocess.run([sys.executable, "-c", f"import {m}"], capture_output=True, text=True)
+        assert r.returncode == 0, r.stderr
+        assert r.stdout == "", (m, r.stdout)
+
+
 def test_export_writes_loadable_mjcf(tmp_path, capsys):
     import mujoco
     out = tmp_path / "robot.xml"

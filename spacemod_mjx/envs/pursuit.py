@@ -64,7 +64,9 @@ from __future__ import annotations
 
 import jax
 import jax.numpy as jnp
-from brax.envs.base import Env, State
+
+from spacemod_mjx import _mjx  # noqa: F401  (before brax: brax.envs imports MJX, which prints on import)
+from brax.envs.base import Env, State  # noqa: E402
 
 from spacemod_mjx import attitude, mjcf, orbit, physics, reference, scenario
 from spacemod_mjx import genome as G
