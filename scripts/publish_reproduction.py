@@ -1,9 +1,10 @@
 """Collect finished sweeps into results/: the summary and the paper's figures.
 
-    python scripts/publish_reproduction.py runs/sweep-feenv runs/sweep-meenv --out results
+    python scripts/publish_reproduction.py runs/paper/feenv runs/paper/meenv --out results
 
 For each sweep (made by ``spacemod sweep``, finished, so that its
-summary.json exists) this copies its figures under the names results/
+summary.json exists; a group directory stands for its environments' sweeps,
+in its own order) this copies its figures under the names results/
 uses, runs ``spacemod report`` on the best run of the sweep's first
 algorithm (for the gallery of its best bodies over the generations and the
 trajectory figure) and merges every sweep's summary into OUT/summary.json.
@@ -65,7 +66,10 @@ def main(argv=None) -> int:
     args.out.mkdir(parents=True, exist_ok=True)
     merged, sections, rows = {}, [], []
     try:
+        dirs = []
         for s in args.sweeps:
+            dirs += [part.out for part in sweep.load_group(s)] if sweep.is_group(s) else [s]
+        for s in dirs:
             env, entry, section, tracks = publish(s, args.out, args.seed)
             if env in merged:
                 raise evolve.RunError(f"{s}: a second sweep on {env}")

@@ -3,43 +3,35 @@
 #
 #     bash scripts/reproduce_paper.sh [RUNS] [GENERATIONS] [OUT]
 #
-# RUNS (default runs/paper) gets two sweeps of the paper preset:
-#   RUNS/sweep-meenv  EGA, GA+PPO and Random+PPO on MEEnv, seeds 0 1 2 (section 4.3;
-#                     its EGA runs are also section 4.2's MEEnv experiment)
-#   RUNS/sweep-feenv  EGA on FEEnv, seeds 0 1 2 (section 4.2)
+# RUNS (default runs/paper) gets one sweep group of the paper preset, both
+# environments trained in one program per generation:
+#   RUNS/meenv  EGA, GA+PPO and Random+PPO on MEEnv, seeds 0 1 2 (section 4.3;
+#               its EGA runs are also section 4.2's MEEnv experiment)
+#   RUNS/feenv  EGA on FEEnv, seeds 0 1 2 (section 4.2)
 # and scripts/publish_reproduction.py then writes OUT (default results/):
 # summary.json, comparison.md and the figures. PRESET=smoke runs the same
 # steps at the smoke scale, to check them in minutes on a CPU.
 #
 # Every step resumes: if the script is stopped (a time limit, a crash), run
-# it again and each sweep continues from its last finished generation.
+# it again and the group continues from its last finished generation.
 # GENERATIONS (default 50, the paper's) may be given lower to stop early and
-# raised on a later call, which extends the finished sweeps. To continue or
-# publish on another machine, move `spacemod pack RUNS/sweep-X COPY` copies
-# (about 1-2 MB a paper-scale run instead of some 80) and give their parent
-# folder as RUNS.
-# One GPU: about 30 min for the MEEnv sweep on an H200 (BENCHMARKS.md), and
-# a third of that for FEEnv.
+# raised on a later call, which extends the finished group. To continue or
+# publish on another machine, move a `spacemod pack RUNS COPY` copy (about
+# 1-2 MB a paper-scale run instead of some 80) and give it as RUNS.
+# One GPU: the MEEnv sweep alone takes about 30 min on an H200
+# (BENCHMARKS.md); by the per-body cost measured there, FEEnv's 48 bodies
+# should add about a sixth to each update (not yet timed).
 set -euo pipefail
 
 runs=${1:-runs/paper}
 generations=${2:-50}
 out=${3:-results}
 preset=${PRESET:-paper}
-seeds=(0 1 2)
 
-sweep() {  # sweep NAME ENV ALGO...
-    local dir=$runs/$1 env=$2
-    shift 2
-    if [[ -f $dir/sweep.json ]]; then
-        spacemod sweep --resume "$dir" --generations "$generations"
-    else
-        spacemod sweep --preset "$preset" --env "$env" --algos "$@" --seeds "${seeds[@]}" \
-            --generations "$generations" --out "$dir"
-    fi
-}
-
-mkdir -p "$runs"
-sweep sweep-meenv meenv ega ga random
-sweep sweep-feenv feenv ega
-python scripts/publish_reproduction.py "$runs/sweep-feenv" "$runs/sweep-meenv" --out "$out"
+if [[ -f $runs/sweep.json ]]; then
+    spacemod sweep --resume "$runs" --generations "$generations"
+else
+    spacemod sweep --preset "$preset" --env meenv --algos ega ga random --also feenv:ega --seeds 0 1 2 \
+        --generations "$generations" --out "$runs"
+fi
+python scripts/publish_reproduction.py "$runs/feenv" "$runs/meenv" --out "$out"

@@ -268,10 +268,17 @@ class Sweep:
     preset: Literal["smoke", "quick", "paper"] = "smoke"
     """smoke: minutes on a laptop CPU; quick: a CPU hour per run; paper: the paper's scale (GPU)."""
     out: Path = Path("runs/sweep")
-    """Sweep directory (must not exist yet, or be empty): one run directory per algorithm and seed."""
+    """Sweep directory (must not exist yet, or be empty): one run directory per
+    algorithm and seed (with --also, one such sweep directory per environment)."""
     algos: tuple[Literal["ega", "ga", "random", "nsga2"], ...] = ("ega", "ga", "random")
     """Outer loops to compare (paper section 4.3: ega ga random)."""
     seeds: tuple[int, ...] = (0, 1, 2)
+    also: tuple[str, ...] = ()
+    """Sweeps of other environments trained in the same program, as
+    ENV:ALGO[,ALGO...] (feenv:ega): --out then holds one sweep per
+    environment, OUT/<env>/, each with this configuration and these seeds.
+    On a GPU both environments together cost little more than the larger
+    sweep alone (paper section 4.2 and 4.3 at once: --env meenv --also feenv:ega)."""
     resume: Path | None = None
     """Continue the killed (or finished) sweep in this directory, with its own
     configuration (no other flag may be given but --generations, which extends
@@ -298,35 +305,60 @@ class Sweep:
         writer = cluster.is_writer()
         log = print if writer else (lambda _: None)
         try:
-            if self.resume is not None:
-                (base, algos, seeds), out = sweep.load(self.resume), self.resume
-                base = dataclasses.replace(base, generations=self.config.generations)
+            parts, out = self._parts(sweep, writer)
+            evaluator = evolve.ppo_evaluator(parts[0].base, log)
+            if out is None:
+                (states,) = sweep.run_parts(parts, evaluator, resume=self.resume is not None, log=log, write=writer)
+                per_part = [states]
             else:
-                base, algos, seeds, out = self.config, self.algos, self.seeds, self.out
-                sweep.plan(base, algos, seeds)
-                if writer:
-                    _new_run_dir(out)
-            states = sweep.run(base, algos, seeds, out, evolve.ppo_evaluator(base, log),
-                               resume=self.resume is not None, log=log, write=writer)
+                per_part = sweep.run_group(parts, out, evaluator, resume=self.resume is not None, log=log,
+                                           write=writer)
             if not writer:
                 # The rest flies the best policies and draws, on this host alone.
                 return 0
-            written = sweep.plot(out, base, algos, seeds)
-            summary = sweep.summarize(out, states, base, algos, seeds, self.episodes)
-            written += sweep.write_summary(out, summary, self.summary)
-            written.append(sweep.write_comparison(out, base, algos, seeds, summary))
+            written, summaries = [], []
+            for part, states in zip(parts, per_part):
+                base, algos, seeds = part.base, part.algos, part.seeds
+                written += sweep.plot(part.out, base, algos, seeds)
+                summary = sweep.summarize(part.out, states, base, algos, seeds, self.episodes)
+                written += sweep.write_summary(part.out, summary, self.summary)
+                written.append(sweep.write_comparison(part.out, base, algos, seeds, summary))
+                summaries.append(summary)
         except (evolve.RunError, policy_io.PolicyError) as e:
             raise UserError(str(e)) from None
-        for algo, entry in summary[base.env].items():
-            best = [b for b in entry["final_best_fitness"] if b is not None]
-            line = f"{algo}: final best fitness {np.mean(best):.1f} (mean of {len(best)} seeds)" if best else \
-                f"{algo}: no finite fitness"
-            if entry.get("best_success_rate") is not None:
-                line += (f"; best body {entry['best_run']} id {entry['best_id']}: success "
-                         f"{entry['best_success_rate']:.1%} over {entry['eval_episodes']} episodes")
-            print(line)
-        print("wrote " + ", ".join(map(str, written)))
+        for summary in summaries:
+            for env, entries in summary.items():
+                for algo, entry in entries.items():
+                    best = [b for b in entry["final_best_fitness"] if b is not None]
+                    line = f"{env} {algo}: final best fitness {np.mean(best):.1f} (mean of {len(best)} seeds)" \
+                        if best else f"{env} {algo}: no finite fitness"
+                    if entry.get("best_success_rate") is not None:
+                        line += (f"; best body {entry['best_run']} id {entry['best_id']}: success "
+                                 f"{entry['best_success_rate']:.1%} over {entry['eval_episodes']} episodes")
+                    print(line)
+        print("wrote " + ", ".join(map(str, dict.fromkeys(written))))
         return 0
+
+    def _parts(self, sweep, writer: bool) -> tuple[list, Path | None]:
+        """(the sweeps to run, the group directory or None for a lone sweep)."""
+        if self.resume is not None:
+            if sweep.is_group(self.resume):
+                parts = sweep.load_group(self.resume)
+                out = self.resume
+            else:
+                base, algos, seeds = sweep.load(self.resume)
+                parts, out = [sweep.Part(base, tuple(algos), tuple(seeds), self.resume)], None
+            return [dataclasses.replace(p, base=dataclasses.replace(p.base, generations=self.config.generations))
+                    for p in parts], out
+        base, algos, seeds = self.config, self.algos, self.seeds
+        if not self.also:
+            sweep.plan(base, algos, seeds)
+            parts, out = [sweep.Part(base, tuple(algos), tuple(seeds), self.out)], None
+        else:
+            parts, out = sweep.group(base, algos, seeds, sweep.parse_also(self.also), self.out), self.out
+        if writer:
+            _new_run_dir(self.out)
+        return parts, out
 
 
 def _preset_defaults(args: list[str], command: type, out: str = "{}", resume_flags: tuple[str, ...] = (),
@@ -561,7 +593,7 @@ class Pack:
     does: every file but the trained policies no figure reads."""
 
     source: Annotated[Path, tyro.conf.Positional]
-    """A run directory of spacemod evolve, or a sweep directory of spacemod sweep."""
+    """A run directory of spacemod evolve, or a sweep (or group) directory of spacemod sweep."""
     dest: Annotated[Path, tyro.conf.Positional]
     """Where the copy goes: a new directory, or an empty one."""
 

@@ -97,9 +97,11 @@ def load_config(run: Path, formats: tuple[str, ...] = (RUN_FORMAT,)) -> EvolveCo
 def ppo_evaluator(cfg: EvolveConfig, log: Callable[[str], None] = print):
     """The real inner loop: population PPO over the genomes, one compiled program.
 
-    The returned evaluator also has ``.many(requests)``, which trains the
-    genomes of several requests [(seed, genomes), ...] in one program (sweep.py);
-    each request's members get the keys they would get alone.
+    The returned evaluator also has ``.many(requests, envs=None)``, which
+    trains the genomes of several requests [(seed, genomes), ...] in one
+    program (sweep.py); each request's members get the keys they would get
+    alone. ``envs`` gives each request its environment (FEEnv and MEEnv
+    bodies then share the program); the rest of ``cfg`` is every request's.
     """
     from spacemod_mjx import ppo
 
@@ -107,11 +109,14 @@ def ppo_evaluator(cfg: EvolveConfig, log: Callable[[str], None] = print):
                "genome": cfg.genome}
     last = lambda a: np.array([row[np.isfinite(row)][-1] if np.isfinite(row).any() else np.nan for row in a])
 
-    def many(requests: Sequence[tuple[int, Sequence[G.Genome]]]) -> list[Evaluation]:
+    def many(requests: Sequence[tuple[int, Sequence[G.Genome]]], envs: Sequence[str] | None = None) -> list[Evaluation]:
+        envs = [cfg.env] * len(requests) if envs is None else list(envs)
         genomes = [g for _, gs in requests for g in gs]
+        names = [e for e, (_, gs) in zip(envs, requests) for _ in gs]
         keys = jnp.concatenate([ppo.member_keys(seed, len(gs)) for seed, gs in requests])
-        r = ppo.train(keys, genomes, cfg.env, cfg.ppo, cfg.task, cfg.physics, cfg.morphology, log=log,
-                      shard=True)
+        # One environment keeps the program without per-member environments.
+        r = ppo.train(keys, genomes, names[0] if len(set(names)) == 1 else names, cfg.ppo, cfg.task,
+                      cfg.physics, cfg.morphology, log=log, shard=True)
         success, fuel = last(r.curves["success_rate"]), last(r.curves["fuel_used"])
         host = functools.cache(lambda: jax.device_get(r.members))   # once, for every request's save
         out, start = [], 0
@@ -119,19 +124,19 @@ def ppo_evaluator(cfg: EvolveConfig, log: Callable[[str], None] = print):
             part = slice(start, start + len(gs))
             out.append(Evaluation(F=np.asarray(r.F[part], np.float64), success_rate=success[part],
                                   fuel_used=fuel[part], train_seconds=np.full(len(gs), r.wall / len(genomes)),
-                                  save=functools.partial(save, r, host, genomes, start),
+                                  save=functools.partial(save, r, host, genomes, names, start),
                                   failed=np.asarray(r.failed[part], bool)))
             start += len(gs)
         return out
 
-    def save(r, host, genomes, start: int, folder: Path, ids: Sequence[int]) -> None:
+    def save(r, host, genomes, names, start: int, folder: Path, ids: Sequence[int]) -> None:
         from spacemod_mjx import policy_io
 
         members = host()
         for j, ident in enumerate(ids):
             i = start + j
             take = lambda t: jax.tree_util.tree_map(lambda x: x[i], t)
-            policy_io.save_member(folder / str(ident), genomes[i], cfg.env, configs, take(members.params),
+            policy_io.save_member(folder / str(ident), genomes[i], names[i], configs, take(members.params),
                                   take(members.normalizer), float(r.F[i]), bool(r.failed[i]),
                                   {k: v[i] for k, v in r.curves.items()})
 
@@ -142,10 +147,18 @@ def ppo_evaluator(cfg: EvolveConfig, log: Callable[[str], None] = print):
     return evaluate
 
 
-def evaluate_many(evaluator: "Evaluator", requests: Sequence[tuple[int, Sequence[G.Genome]]]) -> list["Evaluation"]:
-    """Evaluate several requests [(seed, genomes)], in one call where the evaluator can."""
+def evaluate_many(evaluator: "Evaluator", requests: Sequence[tuple[int, Sequence[G.Genome]]],
+                  envs: Sequence[str] | None = None) -> list["Evaluation"]:
+    """Evaluate several requests [(seed, genomes)], in one call where the evaluator can.
+
+    ``envs``: each request's environment, where they differ (a sweep group);
+    None: the evaluator's own. Only an evaluator with ``.many`` takes them."""
     many = getattr(evaluator, "many", None)
-    return many(requests) if many is not None else [evaluator(seed, gs) for seed, gs in requests]
+    if many is None:
+        if envs is not None and len(set(envs)) > 1:
+            raise ValueError("this evaluator trains one environment; requests of several need .many")
+        return [evaluator(seed, gs) for seed, gs in requests]
+    return many(requests) if envs is None else many(requests, envs)
 
 
 @dataclasses.dataclass

@@ -1,4 +1,4 @@
-"""``spacemod pack``: a small copy of a run or a sweep that resumes and reports.
+"""``spacemod pack``: a small copy of a run or a sweep (or group) that resumes and reports.
 
 A run keeps every trained policy under ``policies/<id>/`` (about 0.1 MB each
 at the paper's settings), so a paper-scale sweep of nine runs holds some 7,000
@@ -19,7 +19,7 @@ import shutil
 from pathlib import Path
 from typing import Callable
 
-from spacemod_mjx import evolve, report
+from spacemod_mjx import evolve, report, sweep
 from spacemod_mjx.io import staging_dir
 
 
@@ -54,7 +54,9 @@ def pack(src, dest, log: Callable[[str], None] = print) -> None:
         raise evolve.RunError(f"{dest}: already exists and is not an empty directory")
     if dest.resolve().is_relative_to(src.resolve()):
         raise evolve.RunError(f"{dest}: is inside {src}")
-    runs = [d for d in sorted(src.iterdir()) if d.is_dir() and _is_run(d)] if is_sweep else [src]
+    # A group holds each environment's sweep one level down.
+    within = [*src.glob("*/*")] if sweep.is_group(src) else [*src.glob("*")]
+    runs = [d for d in sorted(within) if d.is_dir() and _is_run(d)] if is_sweep else [src]
     keep = {run / "policies": kept_policies(run) for run in runs}
     counts = {"kept": 0, "left out": 0}
 

@@ -276,9 +276,10 @@ def _forces(body: Body, phys: PhysicsConfig, state: SimState, t, h, demand, burn
     return attitude.mv(attitude.quat_to_mat(state.q), wrench[:3]), wrench[3:], scale * request
 
 
-def _substep(body: Body, phys: PhysicsConfig, fleeing: bool,
+def _substep(body: Body, phys: PhysicsConfig, fleeing,
              state: SimState, t, h, demand, burning: bool):
-    """Advance both bodies by h seconds. demand: [3]; burning: static bool.
+    """Advance both bodies by h seconds. demand: [3]; burning: static bool;
+    fleeing: as for :func:`control_step`.
 
     Returns (state, (impulse [], force * h [3] inertial, rate [])).
     """
@@ -294,7 +295,12 @@ def _substep(body: Body, phys: PhysicsConfig, fleeing: bool,
         dt = phys.rotation_dt if burning or phys.coast_rotation_dt is None else phys.coast_rotation_dt
         q, w = attitude.rotation_step(q, w, torque, body.moments, body.axes, h,
                                       max(1, math.ceil(h / dt - 1e-9)), law)
-    a_e, spent_e = _evader_thrust(state, phys, h) if (burning and fleeing) else (jnp.zeros(3), 0.0)
+    a_e, spent_e = jnp.zeros(3), 0.0
+    if burning and fleeing is not False:
+        a_e, spent_e = _evader_thrust(state, phys, h)
+        if fleeing is not True:
+            # Traced: bodies of both environments in one program (envs/pursuit.py).
+            a_e, spent_e = jnp.where(fleeing, a_e, 0.0), jnp.where(fleeing, spent_e, 0.0)
     pursuer = _translate(state.ref, t, state.pursuer, force / body.mass, h, phys.gravity)
     evader = _translate(state.ref, t, state.evader, a_e, h, phys.gravity)
     state = state.replace(pursuer=pursuer, evader=evader, q=q, w=w,
@@ -303,13 +309,15 @@ def _substep(body: Body, phys: PhysicsConfig, fleeing: bool,
     return state, (jnp.asarray(spent, jnp.float32), force * h, vec.norm(w), separation(state))
 
 
-def control_step(body: Body, phys: PhysicsConfig, fleeing: bool,
+def control_step(body: Body, phys: PhysicsConfig, fleeing,
                  state: SimState, demand) -> tuple[SimState, StepInfo]:
     """One interval p: burn_time under ``demand`` ([3] in [-1, 1] along the
     guidance frame's axes, see :func:`throttles`), then coast.
 
-    ``fleeing`` (static) makes the evader thrust away from the pursuer during
-    its own burn, as in MEEnv.
+    ``fleeing`` makes the evader thrust away from the pursuer during its own
+    burn, as in MEEnv: a Python bool (static), or a traced bool [] where one
+    program steps bodies of both environments (the evader's thrust is then
+    computed for all and kept where it is true).
     """
     t0 = state.steps.astype(jnp.float32) * phys.control_interval
     h_burn = phys.burn_time / phys.burn_substeps

@@ -538,15 +538,20 @@ def varying_leaves(slots: int, morph, phys) -> tuple[str, ...]:
     return tuple(jax.tree_util.keystr(path, simple=True, separator=".") for path, ax in flat if ax == 0)
 
 
-def population_setup(genomes: Sequence, env_name: str, task, phys, morph):
-    """Host helper: (env of member 0, batched models, in_axes, bodies [P]) for a list of genomes."""
+def population_setup(genomes: Sequence, env_name, task, phys, morph):
+    """Host helper: (template env, batched models, in_axes, bodies [P]) for a
+    list of genomes. ``env_name``: one environment for all, or one per genome
+    (``pursuit.for_population``: bodies of both environments are then
+    TaggedBody)."""
     genomes = list(genomes)
+    names = [env_name] * len(genomes) if isinstance(env_name, str) else list(env_name)
+    if len(names) != len(genomes):
+        raise ValueError(f"{len(names)} environment names for {len(genomes)} genomes")
     models, in_axes = mjcf.batch_models(genomes, morph, phys,
                                         force=varying_leaves(genomes[0].max_modules, morph, phys))
     bodies = jax.tree_util.tree_map(lambda *x: jnp.stack(x), *[
         physics.body_from_genome(jax.tree_util.tree_map(jnp.asarray, g), morph, phys) for g in genomes])
-    env = pursuit.make(env_name, mjcf.model_slice(models, in_axes, 0),
-                       jax.tree_util.tree_map(lambda x: x[0], bodies), task, phys)
+    env, bodies = pursuit.for_population(names, mjcf.model_slice(models, in_axes, 0), bodies, task, phys)
     return env, models, in_axes, bodies
 
 
@@ -595,13 +600,15 @@ class Result:
     wall: float
 
 
-def train(key_seed, genomes: Sequence, env_name: str, cfg: PPOConfig, task, phys, morph,
+def train(key_seed, genomes: Sequence, env_name, cfg: PPOConfig, task, phys, morph,
           log: Callable[[str], None] | None = print, shard: bool = False, bodies_override=None,
           on_chunk: Callable[[int, Member], None] | None = None) -> Result:
     """Train one policy per genome, all at once; print one progress line per chunk.
 
     ``key_seed``: an int (member i's key is then ``member_keys(key_seed, P)[i]``)
-    or the members' keys [P, 2] themselves.
+    or the members' keys [P, 2] themselves. ``env_name``: the environment of
+    every member, or a list of one per genome (FEEnv and MEEnv bodies then
+    train in one program, each member as it would alone, up to round-off).
 
     ``on_chunk(updates_done, members)`` is called once before the first
     update and after every chunk (with any padding members, see ``shard``).
@@ -620,6 +627,8 @@ def train(key_seed, genomes: Sequence, env_name: str, cfg: PPOConfig, task, phys
     pad = (-p) % jax.device_count() if shard and jax.device_count() > 1 and bodies_override is None else 0
     if pad:
         genomes = list(genomes) + [genomes[-1]] * pad
+        if not isinstance(env_name, str):
+            env_name = list(env_name) + [env_name[-1]] * pad
         keys = jnp.concatenate([keys, jnp.repeat(keys[-1:], pad, axis=0)])
     env, models, in_axes, bodies = population_setup(genomes, env_name, task, phys, morph)
     if bodies_override is not None:

@@ -23,6 +23,16 @@ SWEEP/
 
 What the runs share (environment, PPO, task, physics, morphology, sizes) is
 one compiled program; only the algorithm and the seed differ.
+
+A group trains the sweeps of both environments in one program (FEEnv and
+MEEnv bodies side by side, each member stepping its own evader), which on a
+GPU costs little more than the larger sweep alone:
+
+GROUP/
+  sweep.json        format, the base configuration (its environment is the
+                    first part's), the seeds, and each environment's algorithms
+  <env>/            one ordinary sweep directory per environment, the same
+                    configuration but the environment
 """
 
 from __future__ import annotations
@@ -39,6 +49,17 @@ from spacemod_mjx.config import ALGORITHM_NAMES, ALGORITHMS, EvolveConfig
 from spacemod_mjx.io import atomic_write_text
 
 SWEEP_FORMAT = "spacemod-sweep/1"
+GROUP_FORMAT = "spacemod-sweep-group/1"
+
+
+@dataclasses.dataclass(frozen=True)
+class Part:
+    """One environment's sweep: its base config, algorithms, seeds and directory."""
+
+    base: EvolveConfig
+    algos: tuple[str, ...]
+    seeds: tuple[int, ...]
+    out: Path
 
 
 def run_name(algo: str, seed: int) -> str:
@@ -58,12 +79,13 @@ def plan(base: EvolveConfig, algos: Sequence[str], seeds: Sequence[int]) -> dict
     return {run_name(a, s): dataclasses.replace(base, algo=a, seed=int(s)) for a in algos for s in seeds}
 
 
-def lockstep(steppers: dict[str, object], evaluator: evolve.Evaluator,
-             started: Callable[[], None] | None = None) -> dict[str, evolve.State]:
+def lockstep(steppers: dict, evaluator: evolve.Evaluator,
+             started: Callable[[], None] | None = None, envs: dict | None = None) -> dict:
     """Drive :func:`evolve.generations` generators together: at each step every
     unfinished run's request goes into one :func:`evolve.evaluate_many` call.
     ``started`` is called once every run has begun (passed its resume checks).
-    Returns each run's final State."""
+    ``envs``: each run's environment, where they differ. Returns each run's
+    final State."""
     pending, final = {}, {}
 
     def advance(name, value=None):
@@ -79,7 +101,8 @@ def lockstep(steppers: dict[str, object], evaluator: evolve.Evaluator,
         started()
     while pending:
         names = list(pending)
-        for name, ev in zip(names, evolve.evaluate_many(evaluator, [pending[n] for n in names])):
+        per_run = None if envs is None else [envs[n] for n in names]
+        for name, ev in zip(names, evolve.evaluate_many(evaluator, [pending[n] for n in names], per_run)):
             advance(name, ev)
     return final
 
@@ -116,31 +139,141 @@ def run(base: EvolveConfig, algos: Sequence[str], seeds: Sequence[int], out, eva
     ``write``: False for every process of a cluster but the first, as for
     :func:`evolve.run`: it trains the same generations and writes nothing.
     """
-    out = Path(out)
-    runs = plan(base, algos, seeds)
+    part = Part(base, tuple(algos), tuple(int(s) for s in seeds), Path(out))
     if resume:
-        saved_base, *saved_runs = load(out)
-        # As for one run, the number of generations may change on resume.
-        if (dataclasses.replace(saved_base, generations=base.generations), *saved_runs) != \
-                (base, list(algos), [int(s) for s in seeds]):
-            raise evolve.RunError(f"{out}: was made with another configuration, algorithms or seeds")
-    elif write:
+        load(part.out)      # a lone sweep resumes only from its own sweep.json
+    return run_parts([part], evaluator, resume, log, write)[0]
+
+
+def run_parts(parts: Sequence[Part], evaluator: evolve.Evaluator, resume: bool = False,
+              log: Callable[[str], None] = print, write: bool = True,
+              extended: Callable[[], None] | None = None) -> list[dict[str, evolve.State]]:
+    """Run (or resume) several sweeps in lockstep, their inner loops merged
+    into one call per generation; the parts' environments may differ. Returns
+    per part: name -> final State. A part not yet begun (a group killed while
+    it was being made) starts afresh on resume. ``extended`` is called after
+    the parts' sweep.json files are rewritten for a new number of
+    generations (once every run has accepted it)."""
+    steppers, envs, rewrites = {}, {}, []
+    for k, part in enumerate(parts):
+        runs = plan(part.base, part.algos, part.seeds)
+        begun = resume and (part.out / "sweep.json").is_file()
+        if begun:
+            saved_base, *saved_runs = load(part.out)
+            # As for one run, the number of generations may change on resume.
+            if (dataclasses.replace(saved_base, generations=part.base.generations), *saved_runs) != \
+                    (part.base, list(part.algos), list(part.seeds)):
+                raise evolve.RunError(f"{part.out}: was made with another configuration, algorithms or seeds")
+            if write and saved_base.generations != part.base.generations:
+                rewrites.append(part)
+        elif write:
+            if part.out.exists() and any(part.out.iterdir()):
+                raise evolve.RunError(f"{part.out}: already exists and is not empty; pass --resume to continue it")
+            part.out.mkdir(parents=True, exist_ok=True)
+            _write_sweep_json(part)
+        log(f"sweep of {len(runs)} runs ({', '.join(part.algos)} x seeds {', '.join(map(str, part.seeds))}) "
+            f"on {part.base.env} in {part.out}")
+        prefix = "" if len(parts) == 1 else f"{part.base.env}/"
+        for name, cfg in runs.items():
+            # A run the sweep was killed before starting has no config.json yet.
+            started = (part.out / name / "config.json").is_file()
+            steppers[k, name] = evolve.generations(
+                cfg, part.out / name, resume=begun and started,
+                log=lambda line, name=prefix + name: log(f"[{name}] {line}"), write=write)
+            envs[k, name] = part.base.env
+    # Rewritten only once every run has accepted the new number of generations.
+    started = None
+    if rewrites:
+        def started():
+            for part in rewrites:
+                _write_sweep_json(part)
+            if extended is not None:
+                extended()
+    mixed = len(set(envs.values())) > 1
+    final = lockstep(steppers, evaluator, started, envs if mixed else None)
+    return [{name: final[k, name] for name in plan(part.base, part.algos, part.seeds)}
+            for k, part in enumerate(parts)]
+
+
+def _write_sweep_json(part: Part) -> None:
+    atomic_write_text(part.out / "sweep.json",
+                      json.dumps(_sweep_json(part.base, part.algos, part.seeds), indent=1, sort_keys=True))
+
+
+# ----------------------------------------------------------------------------
+# Groups: the sweeps of several environments in one program
+# ----------------------------------------------------------------------------
+
+def parse_also(items: Sequence[str]) -> dict[str, tuple[str, ...]]:
+    """``ENV:ALGO[,ALGO...]`` items -> {env: algorithms}, or RunError."""
+    out = {}
+    for item in items:
+        env, sep, algos = item.partition(":")
+        if not sep or not algos or env not in ENV_NAMES:
+            raise evolve.RunError(f"--also {item!r}: expected ENV:ALGO[,ALGO...] with ENV one of "
+                                  f"{', '.join(sorted(ENV_NAMES))} (feenv:ega)")
+        if env in out:
+            raise evolve.RunError(f"--also: {env} is given twice")
+        out[env] = tuple(a for a in algos.split(","))
+    return out
+
+
+def group(base: EvolveConfig, algos: Sequence[str], seeds: Sequence[int],
+          also: dict[str, Sequence[str]], out) -> list[Part]:
+    """The parts of a group: ``base.env`` with ``algos``, then each of ``also``'s
+    environments with its algorithms, all with the same configuration but the
+    environment, under ``out/<env>/``."""
+    if base.env in also:
+        raise evolve.RunError(f"--also {base.env}: that is the sweep's own environment (--env)")
+    out = Path(out)
+    envs = {base.env: tuple(algos), **{e: tuple(a) for e, a in also.items()}}
+    parts = [Part(dataclasses.replace(base, env=e), a, tuple(int(s) for s in seeds), out / e) for e, a in envs.items()]
+    for part in parts:
+        plan(part.base, part.algos, part.seeds)
+    return parts
+
+
+def is_group(out) -> bool:
+    path = Path(out) / "sweep.json"
+    try:
+        return path.is_file() and json.loads(path.read_text()).get("format") == GROUP_FORMAT
+    except (json.JSONDecodeError, AttributeError):
+        return False
+
+
+def run_group(parts: Sequence[Part], out, evaluator: evolve.Evaluator, resume: bool = False,
+              log: Callable[[str], None] = print, write: bool = True) -> list[dict[str, evolve.State]]:
+    """Run (or resume) the group ``parts`` (:func:`group`, :func:`load_group`)
+    in ``out``; as :func:`run_parts`. GROUP/sweep.json is written before any
+    part, so that a group killed while it is being made resumes (its unbegun
+    parts start afresh)."""
+    out = Path(out)
+    if not resume and write:
         if out.exists() and any(out.iterdir()):
             raise evolve.RunError(f"{out}: already exists and is not empty; pass --resume to continue it")
         out.mkdir(parents=True, exist_ok=True)
-        atomic_write_text(out / "sweep.json", json.dumps(_sweep_json(base, algos, seeds), indent=1, sort_keys=True))
-    log(f"sweep of {len(runs)} runs ({', '.join(algos)} x seeds {', '.join(map(str, seeds))}) in {out}")
-    steppers = {}
-    for name, cfg in runs.items():
-        # A run the sweep was killed before starting has no config.json yet.
-        started = (out / name / "config.json").is_file()
-        steppers[name] = evolve.generations(cfg, out / name, resume=resume and started,
-                                            log=lambda line, name=name: log(f"[{name}] {line}"), write=write)
-    # Rewritten only once every run has accepted the new number of generations.
-    started = lambda: atomic_write_text(out / "sweep.json", json.dumps(_sweep_json(base, algos, seeds), indent=1,
-                                                                        sort_keys=True))
-    extended = resume and write and saved_base.generations != base.generations
-    return lockstep(steppers, evaluator, started if extended else None)
+        _write_group_json(parts, out)
+    return run_parts(parts, evaluator, resume, log, write,
+                     extended=(lambda: _write_group_json(parts, out)) if write else None)
+
+
+def _write_group_json(parts: Sequence[Part], out: Path) -> None:
+    doc = {"format": GROUP_FORMAT, "seeds": list(parts[0].seeds), "base": evolve.resolved_config(parts[0].base),
+           "parts": {p.base.env: list(p.algos) for p in parts}}
+    atomic_write_text(out / "sweep.json", json.dumps(doc, indent=1, sort_keys=True))
+
+
+def load_group(out) -> list[Part]:
+    """The parts of the group directory ``out``, or RunError."""
+    out = Path(out)
+    path = out / "sweep.json"
+    try:
+        saved = json.loads(path.read_text())
+        base = evolve.config_from_dict(saved["base"]["config"])
+        also = {e: tuple(a) for e, a in saved["parts"].items() if e != base.env}
+        return group(base, saved["parts"][base.env], saved["seeds"], also, out)
+    except (OSError, json.JSONDecodeError, KeyError, TypeError, ValueError, AttributeError) as e:
+        raise evolve.RunError(f"{path}: unusable ({e})") from None
 
 
 # ----------------------------------------------------------------------------

@@ -155,6 +155,33 @@ def test_feenv_and_meenv_start_identically():
     assert 0 < np.linalg.norm(np.asarray(b.obs[34:])) <= np.linalg.norm(np.asarray(a.obs[34:])) * (1 + 1e-5)
 
 
+def test_a_program_of_both_environments_steps_each_body_as_its_own_env():
+    fe, me = env("feenv"), env("meenv")
+    two = jax.tree_util.tree_map(lambda x: jnp.stack([x, x]), fe.body)
+    template, tagged = pursuit.for_population(["feenv", "meenv"], fe.model, two, TASK)
+    assert template.fleeing is None and template.plan == "per body"
+    assert np.asarray(tagged.fleeing).tolist() == [False, True]
+
+    @jax.jit
+    def run(start):
+        def one(body, s):
+            e = template.with_morphology(fe.model, body)
+            return jax.lax.scan(lambda s, _: (e.step(s, jnp.array([0.3, -0.2, 0.1])), None), s, None, length=3)[0]
+        return jax.vmap(one)(tagged, jax.tree_util.tree_map(lambda x: jnp.stack([x, x]), start))
+
+    start = place(jitted("feenv")[0](jax.random.PRNGKey(6)), (3000.0, 4000.0, 0.0), (0.0, -1.0, 0.0))
+    both = run(start)
+    for i, (name, e) in enumerate((("feenv", fe), ("meenv", me))):
+        s = start
+        for _ in range(3):
+            s = jitted(name)[1](s, jnp.array([0.3, -0.2, 0.1]))
+        got = jax.tree_util.tree_map(lambda x: np.asarray(x)[i], both)
+        for x, y in zip(jax.tree_util.tree_leaves((got.pipeline_state, got.obs, got.reward)),
+                        jax.tree_util.tree_leaves((s.pipeline_state, s.obs, s.reward))):
+            assert np.allclose(x, np.asarray(y), rtol=1e-6, atol=1e-6), name
+    assert float(both.pipeline_state.evader_impulse[0]) == 0.0 < float(both.pipeline_state.evader_impulse[1])
+
+
 def test_registry_and_bad_name():
     e = env()
     assert isinstance(pursuit.make("meenv", e.model, e.body), pursuit.PursuitEnv)

@@ -106,6 +106,27 @@ def test_member_alone_is_bit_identical_to_member_in_population():
     assert leaves_equal(member(m.ring, i), member(alone.ring, 0))
 
 
+def test_bodies_of_both_environments_train_in_one_program_as_alone():
+    # A sweep group's program: FEEnv and MEEnv members side by side. On the
+    # CPU a member's numbers do not depend on its neighbours, so the FEEnv
+    # members match the all-FEEnv program bit for bit (the MEEnv ones were
+    # checked the same way against an all-MEEnv program, which costs a compile).
+    gs, *_ = setup()
+    env, models, in_axes, bodies = ppo.population_setup(gs, ["feenv", "meenv", "feenv", "meenv"], TaskConfig(),
+                                                        PhysicsConfig(), MorphologyConfig())
+    assert isinstance(bodies, pursuit.TaggedBody) and env.fleeing is None
+    pop = ppo.cached_population(env, in_axes, CFG, CFG.updates_per_chunk)
+    m = pop.init(ppo.member_keys(SEED, 4), models, bodies)
+    m, c = pop.chunk(m, models, bodies)
+    alone, _ = clean()
+    for i in (0, 2):
+        assert leaves_equal(member(m.params, i), member(alone.params, i))
+        assert leaves_equal(member(m.ring, i), member(alone.ring, i))
+    fled = np.asarray(m.env_state.pipeline_state.evader_impulse).max(axis=1)
+    assert (fled[[0, 2]] == 0).all() and (fled[[1, 3]] > 0).all()
+    assert not np.asarray(m.failed).any() and np.isfinite(np.asarray(c.loss)).all()
+
+
 def test_a_short_chunk_runs_in_the_same_program():
     # 6 updates at 4 per chunk end on a chunk of 2, which must not compile a
     # program of its own (a GPU spends about 50 s on one).

@@ -16,15 +16,16 @@ class Merging:
     """A standin evaluator that also takes several requests at once, and counts the calls."""
 
     def __init__(self, crash_after=None):
-        self.calls, self.crash_after = [], crash_after
+        self.calls, self.envs, self.crash_after = [], [], crash_after
 
     def __call__(self, seed, genomes):
         return evolve.standin_evaluator(seed, genomes)
 
-    def many(self, requests):
+    def many(self, requests, envs=None):
         if self.crash_after is not None and len(self.calls) == self.crash_after:
             raise RuntimeError("killed")
         self.calls.append([len(gs) for _, gs in requests])
+        self.envs.append(envs)
         return [evolve.standin_evaluator(seed, gs) for seed, gs in requests]
 
 
@@ -124,7 +125,68 @@ def test_summary_and_figures(tmp_path):
     assert verdict in text and "on cpu" in text.lower()
 
 
+GROUP_ALSO = {"meenv": ("ega",)}
+
+
+def test_a_group_trains_both_environments_in_one_call_per_generation(tmp_path):
+    ev = Merging()
+    parts = sweep.group(BASE, ALGOS, SEEDS, GROUP_ALSO, tmp_path / "g")
+    states = sweep.run_group(parts, tmp_path / "g", ev, log=quiet)
+    # One call per generation for the six runs of both environments, each request with its own.
+    assert ev.calls == [[8] * 6] + [[4] * 6] * BASE.generations
+    assert all(envs == ["feenv"] * 4 + ["meenv"] * 2 for envs in ev.envs)
+    assert sweep.is_group(tmp_path / "g") and not sweep.is_group(tmp_path / "g" / "feenv")
+    for part, got in zip(parts, states):
+        # Each part is an ordinary sweep: the same records as the sweep alone.
+        alone = tmp_path / f"alone-{part.base.env}"
+        sweep.run(part.base, part.algos, part.seeds, alone, Merging(), log=quiet)
+        assert sweep.load(part.out) == sweep.load(alone)
+        for name in sweep.plan(part.base, part.algos, part.seeds):
+            assert (part.out / name / "generations.jsonl").read_bytes() == (alone / name / "generations.jsonl").read_bytes()
+            assert evolve.load_config(part.out / name).env == part.base.env
+            assert got[name].generation == BASE.generations
+    assert [(p.base, p.algos, p.seeds, p.out) for p in sweep.load_group(tmp_path / "g")] == \
+        [(p.base, p.algos, p.seeds, p.out) for p in parts]
+
+
+def test_a_killed_group_resumes_and_extends_on_the_command_line(tmp_path, monkeypatch, capsys):
+    out = tmp_path / "g"
+    flags = ["--algos", "ega", "--seeds", "1", "--generations", "1", "--population", "6", "--children", "2",
+             "--n-init", "6", "--episodes", "0"]
+    crashing = Merging(crash_after=1)
+    monkeypatch.setattr(evolve, "ppo_evaluator", lambda cfg, log=print: crashing)
+    with pytest.raises(RuntimeError):
+        main(["sweep", "--out", str(out), "--env", "meenv", "--also", "feenv:ega,random", *flags])
+    ev = Merging()
+    monkeypatch.setattr(evolve, "ppo_evaluator", lambda cfg, log=print: ev)
+    assert main(["sweep", "--resume", str(out), "--generations", "2", "--episodes", "0"]) == 0
+    assert ev.calls == [[2] * 3] * 2 and ev.envs[0] == ["meenv", "feenv", "feenv"]
+    printed = capsys.readouterr().out
+    assert "meenv ega: final best fitness" in printed and "feenv random: final best fitness" in printed
+    parts = sweep.load_group(out)
+    assert [(p.base.env, p.algos, p.base.generations) for p in parts] == [("meenv", ("ega",), 2),
+                                                                          ("feenv", ("ega", "random"), 2)]
+    for part in parts:
+        assert sweep.load(part.out)[0] == part.base
+        assert (part.out / "summary.json").is_file() and (part.out / "comparison.md").is_file()
+        for name in sweep.plan(part.base, part.algos, part.seeds):
+            assert len(evolve.read_records(part.out / name)) == 6 + 2 * 2
+    assert main(["sweep", "--resume", str(out), "--episodes", "0"]) == 0        # finished: nothing to train
+    assert len(ev.calls) == 2
+    packed = tmp_path / "packed"
+    assert main(["pack", str(out), str(packed)]) == 0
+    assert sweep.is_group(packed) and (packed / "feenv" / "random-seed1" / "generations.jsonl").is_file()
+    assert main(["sweep", "--resume", str(packed), "--generations", "3", "--episodes", "0"]) == 0
+    assert len(ev.calls) == 3 and [p.base.generations for p in sweep.load_group(packed)] == [3, 3]
+
+
 @pytest.mark.parametrize("args, message", [
+    (["--also", "feenv"], "expected ENV:ALGO"),
+    (["--also", "mars:ega"], "expected ENV:ALGO"),
+    (["--also", "feenv:ega", "--env", "feenv"], "the sweep's own environment"),
+    (["--also", "meenv:ega", "meenv:ga"], "given twice"),
+    (["--also", "meenv:ega,ega"], "given twice"),
+    (["--also", "meenv:nope"], "nope"),
     (["--algos", "ega", "ega"], "given twice"),
     (["--seed", "3"], "--seed: a sweep takes --seeds"),
     (["--algos", "nope"], "nope"),
@@ -184,12 +246,14 @@ def test_a_packed_sweep_resumes_and_reports_as_the_original(tmp_path, capsys):
     assert [p.name for p in (tmp_path / "copies").iterdir()] == ["packed"]
 
 
-def _finished_sweep(out, base):
-    states = sweep.run(base, ("ega",), (1,), out, Merging(), log=quiet)
-    summary = sweep.summarize(out, states, base, ("ega",), (1,), episodes=0)
-    sweep.write_summary(out, summary)
-    sweep.plot(out, base, ("ega",), (1,))
-    sweep.write_comparison(out, base, ("ega",), (1,), summary)
+def _finished_group(out):
+    """A finished group of one EGA run on FEEnv and one on MEEnv, with its outputs (as spacemod sweep writes them)."""
+    parts = sweep.group(BASE, ("ega",), (1,), {"meenv": ("ega",)}, out)
+    for part, states in zip(parts, sweep.run_group(parts, out, Merging(), log=quiet)):
+        summary = sweep.summarize(part.out, states, part.base, part.algos, part.seeds, episodes=0)
+        sweep.write_summary(part.out, summary)
+        sweep.plot(part.out, part.base, part.algos, part.seeds)
+        sweep.write_comparison(part.out, part.base, part.algos, part.seeds, summary)
 
 
 def test_publish_reproduction_merges_finished_sweeps(tmp_path, capsys):
@@ -200,12 +264,15 @@ def test_publish_reproduction_merges_finished_sweeps(tmp_path, capsys):
     spec = importlib.util.spec_from_file_location("publish_reproduction", path)
     publish = importlib.util.module_from_spec(spec)
     spec.loader.exec_module(publish)
-    fe, me = tmp_path / "sweep-feenv", tmp_path / "sweep-meenv"
-    _finished_sweep(fe, BASE)
-    _finished_sweep(me, dataclasses.replace(BASE, env="meenv"))
+    group = tmp_path / "group"
+    _finished_group(group)
+    fe, me = group / "feenv", group / "meenv"
     out = tmp_path / "results"
     assert publish.main([str(fe), str(me), "--out", str(out)]) == 0
     merged = json.loads((out / "summary.json").read_text())
+    # The group directory stands for its sweeps.
+    assert publish.main([str(group), "--out", str(tmp_path / "again")]) == 0
+    assert json.loads((tmp_path / "again" / "summary.json").read_text()) == merged
     assert set(merged) == {"feenv", "meenv"} and merged["meenv"] == json.loads((me / "summary.json").read_text())["meenv"]
     for name in ("fitness_feenv.png", "fitness_meenv.png", "gallery_feenv.png", "gallery_meenv.png", "comparison.md"):
         assert (out / name).stat().st_size > 1000, name

@@ -67,6 +67,7 @@ import jax.numpy as jnp
 
 from spacemod_mjx import _mjx  # noqa: F401  (before brax: brax.envs imports MJX, which prints on import)
 from brax.envs.base import Env, State  # noqa: E402
+from flax import struct  # noqa: E402
 
 from spacemod_mjx import attitude, mjcf, orbit, physics, reference, scenario
 from spacemod_mjx import genome as G
@@ -80,10 +81,26 @@ VELOCITY_SCALE = 50.0   # m/s
 RATE_SCALE = 1.0        # rad/s
 
 
-class PursuitEnv(Env):
-    """The pursuit task for one body. ``fleeing`` makes it MEEnv."""
+@struct.dataclass
+class TaggedBody:
+    """A body with the environment it is trained in, for one program that
+    trains bodies of both environments together (a sweep over FEEnv and
+    MEEnv): the per-member argument :meth:`PursuitEnv.with_morphology` takes
+    in place of a bare body. body: physics.Body; fleeing: bool [] (MEEnv).
+    Batched like the body, on axis 0."""
 
-    def __init__(self, model: mjx.Model, body: physics.Body, fleeing: bool,
+    body: physics.Body
+    fleeing: jax.Array
+
+
+class PursuitEnv(Env):
+    """The pursuit task for one body. ``fleeing`` makes it MEEnv.
+
+    ``fleeing`` is a Python bool, except in a program that trains bodies of
+    both environments: there it is traced, from a :class:`TaggedBody`, and it
+    is None in the template env that program is built from."""
+
+    def __init__(self, model: mjx.Model, body: physics.Body, fleeing,
                  task: TaskConfig | None = None, phys: PhysicsConfig | None = None, training: bool = False):
         self.model = model
         self.body = body
@@ -92,8 +109,11 @@ class PursuitEnv(Env):
         self.phys = phys or PhysicsConfig()
         self.training = training
 
-    def with_morphology(self, model: mjx.Model, body: physics.Body) -> "PursuitEnv":
-        """The same task for another body (leaves may be traced)."""
+    def with_morphology(self, model: mjx.Model, body) -> "PursuitEnv":
+        """The same task for another body (leaves may be traced): a
+        physics.Body, or a :class:`TaggedBody`, which also sets the environment."""
+        if isinstance(body, TaggedBody):
+            return PursuitEnv(model, body.body, body.fleeing, self.task, self.phys, self.training)
         return PursuitEnv(model, body, self.fleeing, self.task, self.phys, self.training)
 
     def for_training(self) -> "PursuitEnv":
@@ -229,8 +249,22 @@ class PursuitEnv(Env):
     @property
     def plan(self) -> str:
         """Which plan entries 34:37 hold: ``task.plan``, by default "fixed" in
-        FEEnv and "cheapest" in MEEnv."""
-        return self.task.plan or ("cheapest" if self.fleeing else "fixed")
+        FEEnv and "cheapest" in MEEnv ("per body" where ``fleeing`` is traced)."""
+        if self.task.plan:
+            return self.task.plan
+        if not isinstance(self.fleeing, bool):
+            return "per body"
+        return "cheapest" if self.fleeing else "fixed"
+
+    def planned_velocity(self, sim: physics.SimState) -> jax.Array:
+        """Observation entries 34:37 before scaling: the velocity to gain [3]
+        m/s of :attr:`plan`."""
+        gain = lambda name: reference.velocity_to_gain(sim, self.phys, reference.PLANS[name])
+        if self.plan == "off":
+            return jnp.zeros(3)
+        if self.plan == "per body":
+            return jnp.where(self.fleeing, gain("cheapest"), gain("fixed"))
+        return gain(self.plan)
 
     def closest_point(self, sim: physics.SimState):
         """(distance [] m, time from now [] s, pursuer minus evader there [3] m
@@ -264,8 +298,7 @@ class PursuitEnv(Env):
             jnp.where(self.body.impulse_budget > 0, fuel_left, 0.0)[None], time_left[None],
             q_local, w_local / RATE_SCALE, miss / d, (t_close / self.task.shaping_horizon)[None],
             _log_scaled(miss, self.task.d_work), _log_scaled(r, self.task.d_work),
-            (jnp.zeros(3) if self.plan == "off" else
-             reference.velocity_to_gain(sim, self.phys, reference.PLANS[self.plan]) / vs),
+            self.planned_velocity(sim) / vs,
         ]).astype(jnp.float32)
 
 
@@ -293,6 +326,26 @@ def make(name: str, model, body, task: TaskConfig | None = None, phys: PhysicsCo
     if name not in ENVS:
         raise ValueError(f"unknown env {name!r} (expected one of {', '.join(ENVS)})")
     return ENVS[name](model, body, task or TaskConfig(), phys or PhysicsConfig())
+
+
+def for_population(names, model, bodies, task: TaskConfig | None = None,
+                   phys: PhysicsConfig | None = None):
+    """(template env, per-member bodies) for a population whose member i is
+    trained in environment ``names[i]``; ``model`` is any member's and
+    ``bodies`` are batched on axis 0. With one environment: that env and the
+    bodies as they are. With both: a template whose ``fleeing`` is None and
+    the bodies as :class:`TaggedBody`, so that each member's env is set in the
+    program (:meth:`PursuitEnv.with_morphology`)."""
+    names = list(names)
+    for name in set(names):
+        if name not in ENVS:
+            raise ValueError(f"unknown env {name!r} (expected one of {', '.join(ENVS)})")
+    first = jax.tree_util.tree_map(lambda x: x[0], bodies)
+    if len(set(names)) == 1:
+        return make(names[0], model, first, task, phys), bodies
+    fleeing = jnp.asarray([ENVS[n] is MEEnv for n in names])
+    return (PursuitEnv(model, first, None, task or TaskConfig(), phys or PhysicsConfig()),
+            TaggedBody(body=bodies, fleeing=fleeing))
 
 
 def for_genome(name: str, g: G.Genome, task: TaskConfig | None = None, phys: PhysicsConfig | None = None,
