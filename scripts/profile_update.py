@@ -1,6 +1,7 @@
 """Where one population-PPO update spends its time: the rollout against the learning.
 
     python scripts/profile_update.py --population 16 --envs 256 --out results/profile_update.json
+    python scripts/profile_update.py --population 192 --env both --parts chunk   # a sweep group's program
 
 An update is a rollout (``unroll_length`` control steps of every env, with
 the policy's inference) followed by learning from it (the observation
@@ -43,7 +44,8 @@ if __name__ == "__main__":
     p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("--population", type=int, default=16)
     p.add_argument("--envs", type=int, default=256, help="envs per member (PPOConfig.num_envs)")
-    p.add_argument("--env", default="meenv")
+    p.add_argument("--env", default="meenv", choices=["feenv", "meenv", "both"],
+                   help="both: FEEnv and MEEnv members alternating in one program, as in a sweep group")
     p.add_argument("--repeats", type=int, default=5)
     p.add_argument("--parts", nargs="+", default=["rollout", "learn", "update", "chunk"],
                    choices=["rollout", "learn", "update", "chunk"],
@@ -54,7 +56,8 @@ if __name__ == "__main__":
     cfg = PPOConfig(num_envs=a.envs)
     task, phys, morph = TaskConfig(), PhysicsConfig(), MorphologyConfig()
     genomes = benchmarks.random_genome_list(jax.random.PRNGKey(a.seed), a.population)
-    env, models, in_axes, bodies = ppo.population_setup(genomes, a.env, task, phys, morph)
+    envs = [("feenv", "meenv")[i % 2] for i in range(a.population)] if a.env == "both" else a.env
+    env, models, in_axes, bodies = ppo.population_setup(genomes, envs, task, phys, morph)
     pop = ppo.cached_population(env, in_axes, cfg, cfg.updates_per_chunk)
     members = pop.init(ppo.member_keys(a.seed, a.population), models, bodies)
 
