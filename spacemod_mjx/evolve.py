@@ -114,9 +114,7 @@ def ppo_evaluator(cfg: EvolveConfig, log: Callable[[str], None] = print):
         genomes = [g for _, gs in requests for g in gs]
         names = [e for e, (_, gs) in zip(envs, requests) for _ in gs]
         keys = jnp.concatenate([ppo.member_keys(seed, len(gs)) for seed, gs in requests])
-        # One environment keeps the program without per-member environments.
-        r = ppo.train(keys, genomes, names[0] if len(set(names)) == 1 else names, cfg.ppo, cfg.task,
-                      cfg.physics, cfg.morphology, log=log, shard=True)
+        r = ppo.train(keys, genomes, names, cfg.ppo, cfg.task, cfg.physics, cfg.morphology, log=log, shard=True)
         success, fuel = last(r.curves["success_rate"]), last(r.curves["fuel_used"])
         host = functools.cache(lambda: jax.device_get(r.members))   # once, for every request's save
         out, start = [], 0
@@ -151,8 +149,8 @@ def evaluate_many(evaluator: "Evaluator", requests: Sequence[tuple[int, Sequence
                   envs: Sequence[str] | None = None) -> list["Evaluation"]:
     """Evaluate several requests [(seed, genomes)], in one call where the evaluator can.
 
-    ``envs``: each request's environment, where they differ (a sweep group);
-    None: the evaluator's own. Only an evaluator with ``.many`` takes them."""
+    ``envs``: each request's environment (None: the evaluator's own); only an
+    evaluator with ``.many`` trains requests of several environments."""
     many = getattr(evaluator, "many", None)
     if many is None:
         if envs is not None and len(set(envs)) > 1:

@@ -54,9 +54,11 @@ def pack(src, dest, log: Callable[[str], None] = print) -> None:
         raise evolve.RunError(f"{dest}: already exists and is not an empty directory")
     if dest.resolve().is_relative_to(src.resolve()):
         raise evolve.RunError(f"{dest}: is inside {src}")
-    # A group holds each environment's sweep one level down.
-    within = [*src.glob("*/*")] if sweep.is_group(src) else [*src.glob("*")]
-    runs = [d for d in sorted(within) if d.is_dir() and _is_run(d)] if is_sweep else [src]
+    runs = [src]
+    if is_sweep:
+        # A group holds each environment's sweep one level down.
+        within = src.glob("*/*") if sweep.is_group(src) else src.iterdir()
+        runs = [d for d in sorted(within) if d.is_dir() and _is_run(d)]
     keep = {run / "policies": kept_policies(run) for run in runs}
     counts = {"kept": 0, "left out": 0}
 

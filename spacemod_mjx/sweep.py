@@ -84,8 +84,8 @@ def lockstep(steppers: dict, evaluator: evolve.Evaluator,
     """Drive :func:`evolve.generations` generators together: at each step every
     unfinished run's request goes into one :func:`evolve.evaluate_many` call.
     ``started`` is called once every run has begun (passed its resume checks).
-    ``envs``: each run's environment, where they differ. Returns each run's
-    final State."""
+    ``envs``: each run's environment (None: the evaluator's own). Returns
+    each run's final State."""
     pending, final = {}, {}
 
     def advance(name, value=None):
@@ -189,8 +189,7 @@ def run_parts(parts: Sequence[Part], evaluator: evolve.Evaluator, resume: bool =
                 _write_sweep_json(part)
             if extended is not None:
                 extended()
-    mixed = len(set(envs.values())) > 1
-    final = lockstep(steppers, evaluator, started, envs if mixed else None)
+    final = lockstep(steppers, evaluator, started, envs)
     return [{name: final[k, name] for name in plan(part.base, part.algos, part.seeds)}
             for k, part in enumerate(parts)]
 
