@@ -23,6 +23,7 @@ import tyro
 from spacemod_mjx.config import (PRESETS, ClusterConfig, EvolveConfig, GenomeConfig, MorphologyConfig,
                                  PhysicsConfig, PPOConfig, TaskConfig)
 from spacemod_mjx.config import preset as named_preset
+from spacemod_mjx.io import unused_dir
 
 FAILED = 1
 USER_ERROR = 2
@@ -102,7 +103,7 @@ def _make_output_dir(path: Path) -> None:
 
 def _new_run_dir(out: Path) -> None:
     """Create the folder of a new run (or sweep), which must not hold one already."""
-    if out.is_dir() and any(out.iterdir()):
+    if not unused_dir(out):
         raise UserError(f"{out}: already exists and is not empty; pass --resume {out} to continue it")
     _make_output_dir(out)
 

@@ -40,7 +40,7 @@ from spacemod_mjx import __version__, canonical, fitness, morphology, outer_loop
 from spacemod_mjx import genome as G
 from spacemod_mjx import genome_json
 from spacemod_mjx.config import EvolveConfig, GenomeConfig, MorphologyConfig, preset  # noqa: F401 (re-exported)
-from spacemod_mjx.io import atomic_write, atomic_write_text, save_figure
+from spacemod_mjx.io import atomic_write, atomic_write_text, save_figure, unused_dir
 
 RUN_FORMAT = "spacemod-run/6"  # /6: timings.jsonl holds the wall times, no longer the records
 READABLE_FORMATS = (RUN_FORMAT, "spacemod-run/5")
@@ -536,7 +536,7 @@ def generations(cfg: EvolveConfig, out, resume: bool = False, log: Callable[[str
             atomic_write_text(out / "config.json", json.dumps(resolved_config(cfg), indent=1, sort_keys=True))
             log(f"{out}: now runs to generation {cfg.generations}")
     elif write:
-        if out.exists() and any(out.iterdir()):
+        if not unused_dir(out):
             raise RunError(f"{out}: already exists and is not empty; pass --resume to continue it")
         out.mkdir(parents=True, exist_ok=True)
         atomic_write_text(out / "config.json", json.dumps(resolved_config(cfg), indent=1, sort_keys=True))

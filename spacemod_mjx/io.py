@@ -31,6 +31,15 @@ def atomic_write(path, write: Callable[[str], None]) -> None:
         raise
 
 
+def unused_dir(path) -> bool:
+    """Whether ``path`` is absent or holds nothing but the temporaries of
+    atomic writes that a kill cut short (a run killed while it was being made
+    is not yet a run)."""
+    path = Path(path)
+    return not path.is_dir() or all(p.is_file() and p.name.startswith(".") and p.name.endswith(".tmp")
+                                    for p in path.iterdir())
+
+
 def atomic_write_text(path, text: str) -> None:
     atomic_write(path, lambda tmp: Path(tmp).write_text(text, encoding="utf-8"))
 

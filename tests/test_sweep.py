@@ -2,6 +2,7 @@
 
 import dataclasses
 import json
+import shutil
 
 import pytest
 
@@ -178,6 +179,28 @@ def test_a_killed_group_resumes_and_extends_on_the_command_line(tmp_path, monkey
     assert sweep.is_group(packed) and (packed / "feenv" / "random-seed1" / "generations.jsonl").is_file()
     assert main(["sweep", "--resume", str(packed), "--generations", "3", "--episodes", "0"]) == 0
     assert len(ev.calls) == 3 and [p.base.generations for p in sweep.load_group(packed)] == [3, 3]
+
+
+def test_a_group_killed_while_it_was_being_made_resumes_to_the_same_records(tmp_path):
+    whole, cut = tmp_path / "whole", tmp_path / "cut"
+    sweep.run_group(sweep.group(BASE, ALGOS, SEEDS, GROUP_ALSO, whole), whole, Merging(), log=quiet)
+    with pytest.raises(RuntimeError):
+        sweep.run_group(sweep.group(BASE, ALGOS, SEEDS, GROUP_ALSO, cut), cut, Merging(crash_after=0), log=quiet)
+    # Killed while writing the second part's sweep.json, and (as if) while the
+    # first part's last run was writing its config.json: each holds only the
+    # temporary of its atomic write.
+    for unbegun, name in [(cut / "meenv", "sweep.json"), (cut / "feenv" / sweep.run_name("random", 2), "config.json")]:
+        shutil.rmtree(unbegun)
+        unbegun.mkdir()
+        (unbegun / f".{name}.k1ll3d.tmp").write_text("{")
+    ev = Merging()
+    sweep.run_group(sweep.load_group(cut), cut, ev, resume=True, log=quiet)
+    assert ev.calls == [[8] * 6] + [[4] * 6] * BASE.generations
+    for part in sweep.load_group(whole):
+        assert sweep.load(cut / part.base.env) == sweep.load(part.out)
+        for name in sweep.plan(part.base, part.algos, part.seeds):
+            assert (cut / part.base.env / name / "generations.jsonl").read_bytes() == \
+                (part.out / name / "generations.jsonl").read_bytes()
 
 
 @pytest.mark.parametrize("args, message", [
