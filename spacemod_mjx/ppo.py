@@ -141,12 +141,19 @@ class AutoReset(Env):
     backend = property(lambda self: self.env.backend)
 
     def reset(self, rng) -> State:
+        """The first state. Its start entries hold that state itself, in
+        place of a drawn start: the trainer refreshes before every unroll,
+        so a start drawn here would never be used, and drawing it would trace
+        and compile the env's reset a second time."""
         k_first, k_starts = jax.random.split(rng)
         s = self.env.reset(k_first)
         zero = jnp.zeros((), jnp.float32)
-        s = s.replace(info={**s.info, "reset_key": k_starts, "episode_return": zero,
-                            "ended_return": zero, "ended_success": zero, "ended_fuel": zero})
-        return self.refresh(s)
+        # The key a drawn start would have left, so that the episodes are
+        # those of a reset that draws one.
+        _, k_next = jax.random.split(k_starts)
+        return s.replace(info={**s.info, "reset_key": k_next, "episode_return": zero,
+                               "ended_return": zero, "ended_success": zero, "ended_fuel": zero,
+                               "start_state": s.pipeline_state, "start_obs": s.obs})
 
     def refresh(self, state: State) -> State:
         """The same state with a new start drawn for the next episode."""
