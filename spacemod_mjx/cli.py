@@ -682,8 +682,27 @@ def _one_line(panel: str) -> str:
     return re.sub(r"\s+", " ", text).strip()
 
 
+def _repeated_flag(args: list[str]) -> str | None:
+    """The first flag given twice. The parser would keep the last one alone,
+    which for a list flag (``--seeds 0 --seeds 1``) silently drops values."""
+    seen = set()
+    for arg in args:
+        if arg == "--":
+            break
+        if arg.startswith("--"):
+            name = arg.split("=", 1)[0].replace("_", "-")
+            if name in seen:
+                return name
+            seen.add(name)
+    return None
+
+
 def parse(args: list[str]):
     """Flags -> a sub-command dataclass, or UserError with one line."""
+    twice = _repeated_flag(args)
+    if twice:
+        raise UserError(f"{twice} is given twice; give all of its values after one {twice} "
+                        f"(the parser would keep only the last)")
     captured = io.StringIO()
     try:
         with contextlib.redirect_stderr(captured):

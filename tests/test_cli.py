@@ -171,6 +171,7 @@ def test_evolve_rejects_bad_runs_before_any_work(tmp_path, capsys):
     for flags, needle in [(["--preset", "huge"], "--preset 'huge'"), (["--algo", "pso"], "pso"),
                           (["--population", "2"], "at least the tournament group"),
                           (["--ppo.total-steps", "-5"], "total_steps must be a positive integer"),
+                          (["--ppo.total-steps", "5", "--ppo.total_steps", "6"], "--ppo.total-steps is given twice"),
                           (["--out", str(full / "x" / "run")], "cannot create it"),
                           (["--resume", str(full), "--population", "8"], "drop --population")]:
         assert main(["evolve", *flags]) == 2

@@ -211,6 +211,8 @@ def test_a_group_killed_while_it_was_being_made_resumes_to_the_same_records(tmp_
     (["--also", "meenv:ega,ega"], "given twice"),
     (["--also", "meenv:nope"], "nope"),
     (["--algos", "ega", "ega"], "given twice"),
+    (["--seeds", "0", "--seeds", "1"], "--seeds is given twice"),
+    (["--also", "meenv:ega", "--also=meenv:ga"], "--also is given twice"),
     (["--seed", "3"], "--seed: a sweep takes --seeds"),
     (["--algos", "nope"], "nope"),
     (["--resume", "X", "--population", "3"], "drop --population"),
