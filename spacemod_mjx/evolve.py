@@ -40,7 +40,7 @@ from spacemod_mjx import __version__, canonical, fitness, morphology, outer_loop
 from spacemod_mjx import genome as G
 from spacemod_mjx import genome_json
 from spacemod_mjx.config import EvolveConfig, GenomeConfig, MorphologyConfig, preset  # noqa: F401 (re-exported)
-from spacemod_mjx.io import atomic_write, atomic_write_text, save_figure, unused_dir
+from spacemod_mjx.io import atomic_write, atomic_write_text, claim_unused_dir, save_figure
 
 RUN_FORMAT = "spacemod-run/6"  # /6: timings.jsonl holds the wall times, no longer the records
 READABLE_FORMATS = (RUN_FORMAT, "spacemod-run/5")
@@ -49,6 +49,13 @@ READABLE_FORMATS = (RUN_FORMAT, "spacemod-run/5")
 
 class RunError(ValueError):
     """A run directory that cannot be used as asked. One line."""
+
+
+def new_dir(out: Path) -> None:
+    """Create the folder of a new run, sweep or group, or RunError where it
+    holds anything but what a kill left while it was being made."""
+    if not claim_unused_dir(out):
+        raise RunError(f"{out}: already exists and is not empty; pass --resume to continue it")
 
 
 def config_from_dict(d: dict) -> EvolveConfig:
@@ -536,9 +543,7 @@ def generations(cfg: EvolveConfig, out, resume: bool = False, log: Callable[[str
             atomic_write_text(out / "config.json", json.dumps(resolved_config(cfg), indent=1, sort_keys=True))
             log(f"{out}: now runs to generation {cfg.generations}")
     elif write:
-        if not unused_dir(out):
-            raise RunError(f"{out}: already exists and is not empty; pass --resume to continue it")
-        out.mkdir(parents=True, exist_ok=True)
+        new_dir(out)
         atomic_write_text(out / "config.json", json.dumps(resolved_config(cfg), indent=1, sort_keys=True))
         state = None
     else:

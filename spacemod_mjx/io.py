@@ -31,13 +31,28 @@ def atomic_write(path, write: Callable[[str], None]) -> None:
         raise
 
 
+def _is_temporary(p: Path) -> bool:
+    return p.is_file() and p.name.startswith(".") and p.name.endswith(".tmp")
+
+
 def unused_dir(path) -> bool:
     """Whether ``path`` is absent or holds nothing but the temporaries of
     atomic writes that a kill cut short (a run killed while it was being made
     is not yet a run)."""
     path = Path(path)
-    return not path.is_dir() or all(p.is_file() and p.name.startswith(".") and p.name.endswith(".tmp")
-                                    for p in path.iterdir())
+    return not path.is_dir() or all(_is_temporary(p) for p in path.iterdir())
+
+
+def claim_unused_dir(path) -> bool:
+    """Create ``path`` where :func:`unused_dir`, removing those temporaries;
+    False (and nothing done) where it holds anything else."""
+    path = Path(path)
+    if not unused_dir(path):
+        return False
+    path.mkdir(parents=True, exist_ok=True)
+    for p in path.iterdir():
+        p.unlink()
+    return True
 
 
 def atomic_write_text(path, text: str) -> None:

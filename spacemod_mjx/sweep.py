@@ -46,7 +46,7 @@ import numpy as np
 
 from spacemod_mjx import evolve
 from spacemod_mjx.config import ALGORITHM_NAMES, ALGORITHMS, EvolveConfig
-from spacemod_mjx.io import atomic_write_text, unused_dir
+from spacemod_mjx.io import atomic_write_text
 
 SWEEP_FORMAT = "spacemod-sweep/1"
 GROUP_FORMAT = "spacemod-sweep-group/1"
@@ -167,9 +167,7 @@ def run_parts(parts: Sequence[Part], evaluator: evolve.Evaluator, resume: bool =
             if write and saved_base.generations != part.base.generations:
                 rewrites.append(part)
         elif write:
-            if not unused_dir(part.out):
-                raise evolve.RunError(f"{part.out}: already exists and is not empty; pass --resume to continue it")
-            part.out.mkdir(parents=True, exist_ok=True)
+            evolve.new_dir(part.out)
             _write_sweep_json(part)
         log(f"sweep of {len(runs)} runs ({', '.join(part.algos)} x seeds {', '.join(map(str, part.seeds))}) "
             f"on {part.base.env} in {part.out}")
@@ -248,9 +246,7 @@ def run_group(parts: Sequence[Part], out, evaluator: evolve.Evaluator, resume: b
     parts start afresh)."""
     out = Path(out)
     if not resume and write:
-        if not unused_dir(out):
-            raise evolve.RunError(f"{out}: already exists and is not empty; pass --resume to continue it")
-        out.mkdir(parents=True, exist_ok=True)
+        evolve.new_dir(out)
         _write_group_json(parts, out)
     return run_parts(parts, evaluator, resume, log, write,
                      extended=(lambda: _write_group_json(parts, out)) if write else None)

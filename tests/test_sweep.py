@@ -196,6 +196,7 @@ def test_a_group_killed_while_it_was_being_made_resumes_to_the_same_records(tmp_
     ev = Merging()
     sweep.run_group(sweep.load_group(cut), cut, ev, resume=True, log=quiet)
     assert ev.calls == [[8] * 6] + [[4] * 6] * BASE.generations
+    assert not [*cut.rglob(".*.k1ll3d.tmp")]     # what the kill left is cleared when the part is made
     for part in sweep.load_group(whole):
         assert sweep.load(cut / part.base.env) == sweep.load(part.out)
         for name in sweep.plan(part.base, part.algos, part.seeds):
