@@ -175,35 +175,53 @@ def episode_outcome(env, control, key):
     """One fresh episode of ``env`` under ``control(state) -> action [3]``.
 
     Pure and unbatched (vmap it over keys [N, 2]). Returns (return, success,
-    fuel used kg, end time s), each [], from the steps up to the episode's end.
+    fuel used kg, end time s, closest separation m at a control step, out of
+    bounds, tank empty), each [], from the steps up to the episode's end.
     """
     s = env.reset(key)
+    budget = env.body.impulse_budget * (1 - 1e-6)
 
     def one(c, _):
-        s, done, ret, succ, fuel, t = c
+        s, done, ret, succ, fuel, t, closest, out, empty = c
         s2 = env.step(s, control(s))
         alive = 1.0 - done
+        live = lambda new, old: jnp.where(alive > 0, new, old)
         ret = ret + alive * s2.reward
         succ = jnp.maximum(succ, alive * s2.metrics["success"])
-        fuel = jnp.where(alive > 0, s2.metrics["fuel_used"], fuel)
-        t = jnp.where(alive > 0, s2.metrics["time"], t)
-        return (s2, jnp.maximum(done, s2.done), ret, succ, fuel, t), None
+        out = jnp.maximum(out, alive * s2.metrics["out_of_bounds"])
+        empty = live((s2.pipeline_state.impulse >= budget).astype(jnp.float32), empty)
+        closest = live(jnp.minimum(closest, s2.metrics["distance"]), closest)
+        return (s2, jnp.maximum(done, s2.done), ret, succ, live(s2.metrics["fuel_used"], fuel),
+                live(s2.metrics["time"], t), closest, out, empty), None
 
     z = jnp.zeros((), jnp.float32)
-    (_, _, ret, succ, fuel, t), _ = jax.lax.scan(one, (s, z, z, z, z, z), None, length=env.task.episode_steps)
-    return ret, succ, fuel, t
+    init = (s, z, z, z, z, z, s.metrics["distance"], z, z)
+    (_, _, *outcome), _ = jax.lax.scan(one, init, None, length=env.task.episode_steps)
+    return tuple(outcome)
 
 
-def summarize(ret, succ, fuel, t) -> dict:
-    """The eval report of episode outcomes [N] each (from :func:`episode_outcome`)."""
-    ret, succ, fuel, t = (np.asarray(x, np.float64) for x in (ret, succ, fuel, t))
+def summarize(ret, succ, fuel, t, closest, out, empty) -> dict:
+    """The eval report of episode outcomes [N] each (from :func:`episode_outcome`).
+
+    ``ended`` splits the episodes by how they ended: captured, out of bounds,
+    with an empty tank (whether it then ran to the time limit or stopped
+    because the range was opening), or at the time limit with fuel left.
+    ``median_closest_failure`` is the median closest approach, m, of the
+    episodes that were not captured: how near the misses came."""
+    ret, succ, fuel, t, closest, out, empty = (np.asarray(x, np.float64)
+                                               for x in (ret, succ, fuel, t, closest, out, empty))
     if not (np.isfinite(ret).all() and np.isfinite(fuel).all()):
         raise FloatingPointError("evaluation produced NaN or inf")
-    won = succ > 0
+    won, out = succ > 0, (out > 0) & (succ <= 0)
+    dry = (empty > 0) & ~won & ~out
+    fraction = lambda m: float(m.mean())
     return {"episodes": int(ret.shape[0]), "success_rate": float(won.mean()), "mean_return": float(ret.mean()),
             "mean_fuel_used": float(fuel.mean()),
             "mean_fuel_used_success": float(fuel[won].mean()) if won.any() else None,
-            "mean_capture_time": float(t[won].mean()) if won.any() else None}
+            "mean_capture_time": float(t[won].mean()) if won.any() else None,
+            "ended": {"captured": fraction(won), "out_of_bounds": fraction(out), "tank_empty": fraction(dry),
+                      "time_limit": fraction(~won & ~out & ~dry)},
+            "median_closest_failure": float(np.median(closest[~won])) if (~won).any() else None}
 
 
 def params_outcomes(env, nets, episodes: int, seed: int = 0):

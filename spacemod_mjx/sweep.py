@@ -309,12 +309,14 @@ def _policy_outcome(policy: Path, episodes: int, seed: int) -> dict:
     from spacemod_mjx.envs import pursuit
 
     if not (policy / "policy.json").is_file():
-        return {"best_success_rate": None, "best_fuel_used": None, "eval_episodes": 0}
+        return {"best_success_rate": None, "best_fuel_used": None, "best_ended": None, "best_closest_failure": None,
+                "eval_episodes": 0}
     g, conf, act = policy_io.load_policy(policy)
     env = pursuit.for_genome(conf["env"], g, conf["task"], conf["physics"], conf["morphology"])
     r = policy_io.evaluate(env, act, episodes, seed)
     return {"best_success_rate": r["success_rate"], "best_fuel_used": r["mean_fuel_used"],
-            "best_capture_time": r["mean_capture_time"], "eval_episodes": episodes, "eval_seed": seed}
+            "best_capture_time": r["mean_capture_time"], "best_ended": r["ended"],
+            "best_closest_failure": r["median_closest_failure"], "eval_episodes": episodes, "eval_seed": seed}
 
 
 def write_summary(out, summary: dict, merge_into: Path | None = None) -> list[Path]:
@@ -379,7 +381,9 @@ def comparison(out, base: EvolveConfig, algos: Sequence[str], seeds: Sequence[in
         first_gen = [f for f in firsts if np.isfinite(f)]
         outcome = "-"
         if e.get("best_success_rate") is not None:
-            outcome = (f"success {e['best_success_rate']:.2f}, fuel {e['best_fuel_used']:.2f} kg "
+            ended = e.get("best_ended") or {}
+            dry = f"; {ended['tank_empty']:.0%} ended with an empty tank" if ended.get("tank_empty") else ""
+            outcome = (f"success {e['best_success_rate']:.2f}, fuel {e['best_fuel_used']:.2f} kg{dry} "
                        f"({e['eval_episodes']} episodes; {e['best_run']}, id {e['best_id']})")
         paper = PAPER.get(env, {}).get(algo)
         paper_text = "-" if paper is None else (fmt(paper[1]) if paper[0] is None else f"{paper[0]} → {paper[1]}")

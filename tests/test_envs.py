@@ -216,6 +216,8 @@ def test_reference_law_succeeds_on_feenv():
     r = reference.evaluate(env(), 4, seed=0)
     assert r["episodes"] == 4 and r["success_rate"] >= 0.25, r
     assert 0 < r["mean_fuel_used"] <= r["tank_kg"] + 1e-6
+    assert sum(r["ended"].values()) == pytest.approx(1.0) and r["ended"]["captured"] == r["success_rate"]
+    assert r["median_closest_failure"] is None or r["median_closest_failure"] > TASK.d_safe
 
 
 def test_action_deadband_exponent_and_their_inverse():

@@ -300,6 +300,7 @@ def test_checkpoint_round_trip_and_eval_cli(tmp_path, capsys):
     assert cli.main(["eval", str(paths[1]), "--episodes", "4", "--json"]) == 0
     r = json.loads(capsys.readouterr().out)
     assert set(r) >= {"success_rate", "mean_return", "mean_fuel_used", "mean_capture_time"} and r["episodes"] == 4
+    assert sum(r["ended"].values()) == pytest.approx(1.0) and r["ended"]["captured"] == r["success_rate"]
     # simulate --policy runs the trained policy, and only on its own body.
     traj = tmp_path / "traj.npz"
     genome_file = tmp_path / "g.json"
@@ -311,6 +312,23 @@ def test_checkpoint_round_trip_and_eval_cli(tmp_path, capsys):
     capsys.readouterr()
     assert cli.main(["simulate", str(other), "--policy", str(paths[0]), "--steps", "2", "--out", str(traj)]) == 2
     assert "trained for another body" in capsys.readouterr().err
+
+
+def test_eval_report_splits_the_episodes_by_how_they_ended():
+    # Six episodes: two captures (one with its last drop of fuel), one out of
+    # bounds, two ended dry (one at the time limit), one at the limit with fuel left.
+    ret = np.array([120.0, 110.0, -150.0, -20.0, -30.0, 5.0])
+    succ = np.array([1, 1, 0, 0, 0, 0])
+    out = np.array([0, 0, 1, 0, 0, 0])
+    empty = np.array([0, 1, 1, 1, 1, 0])
+    closest = np.array([500.0, 700.0, 9e4, 1500.0, 2500.0, 4e4])
+    r = policy_io.summarize(ret, succ, np.full(6, 1.0), np.full(6, 4000.0), closest, out, empty)
+    assert r["success_rate"] == pytest.approx(2 / 6)
+    assert r["ended"] == pytest.approx({"captured": 2 / 6, "out_of_bounds": 1 / 6, "tank_empty": 2 / 6,
+                                        "time_limit": 1 / 6})
+    assert r["median_closest_failure"] == pytest.approx(np.median([9e4, 1500.0, 2500.0, 4e4]))
+    won = policy_io.summarize(ret[:2], succ[:2], np.ones(2), np.ones(2), closest[:2], out[:2], empty[:2])
+    assert won["median_closest_failure"] is None and won["ended"]["captured"] == 1.0
 
 
 def test_bad_checkpoints_are_one_line_errors(tmp_path, capsys):
