@@ -494,8 +494,8 @@ class Eval:
             for r in rows:
                 t, e, near = r["mean_capture_time"], r["ended"], r["median_closest_failure"]
                 misses = ("" if near is None else
-                          f"; the rest ended {e['tank_empty']:.0%} with an empty tank, {e['out_of_bounds']:.0%} out "
-                          f"of bounds, {e['time_limit']:.0%} at the time limit, passing {near:.0f} m away (median)")
+                          f"; not captured: {e['tank_empty']:.0%} with an empty tank, {e['out_of_bounds']:.0%} out "
+                          f"of bounds, {e['time_limit']:.0%} at the time limit, closest approach {near:.0f} m (median)")
                 print(f"{r['member']}: {r['env']} success {r['success_rate']:.1%} return {r['mean_return']:.1f} "
                       f"fuel {r['mean_fuel_used']:.3f} kg capture {'-' if t is None else f'{t:.0f} s'} "
                       f"({r['episodes']} episodes{misses})")
