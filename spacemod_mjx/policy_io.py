@@ -179,7 +179,6 @@ def episode_outcome(env, control, key):
     bounds, tank empty), each [], from the steps up to the episode's end.
     """
     s = env.reset(key)
-    budget = env.body.impulse_budget * (1 - 1e-6)
 
     def one(c, _):
         s, done, ret, succ, fuel, t, closest, out, empty = c
@@ -189,7 +188,7 @@ def episode_outcome(env, control, key):
         ret = ret + alive * s2.reward
         succ = jnp.maximum(succ, alive * s2.metrics["success"])
         out = jnp.maximum(out, alive * s2.metrics["out_of_bounds"])
-        empty = live((s2.pipeline_state.impulse >= budget).astype(jnp.float32), empty)
+        empty = live(env.tank_empty(s2.pipeline_state).astype(jnp.float32), empty)
         closest = live(jnp.minimum(closest, s2.metrics["distance"]), closest)
         return (s2, jnp.maximum(done, s2.done), ret, succ, live(s2.metrics["fuel_used"], fuel),
                 live(s2.metrics["time"], t), closest, out, empty), None

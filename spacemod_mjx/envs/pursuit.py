@@ -193,7 +193,7 @@ class PursuitEnv(Env):
         radius = jnp.linalg.norm(orbit.position(sim.ref, t) + sim.pursuer.rho)
         out = ((radius < self.phys.orbit_radius - task.boundary_margin)
                | (radius > self.phys.orbit_radius + task.boundary_margin)) & ~success
-        empty = sim.impulse >= self.body.impulse_budget * (1 - 1e-6)
+        empty = self.tank_empty(sim)
         spent = task.end_when_spent & empty & (d1 > d0) & ~success & ~out
         timeout = sim.steps >= task.episode_steps
         thrust = info.impulse / self.phys.burn_time          # |u_p|, mean thrust in the burn, N
@@ -201,6 +201,11 @@ class PursuitEnv(Env):
                   + task.w_distance * (m0 - m1) - task.w_thrust * thrust)
         return {"reward": reward.astype(jnp.float32), "success": success, "out_of_bounds": out,
                 "spent": spent, "timeout": timeout}
+
+    def tank_empty(self, sim: physics.SimState):
+        """Whether the pursuer's fuel is spent [] bool (to round-off: the
+        last burn caps the impulse at the budget)."""
+        return sim.impulse >= self.body.impulse_budget * (1 - 1e-6)
 
     def demand(self, action):
         """The physics demand [3] for an action [3] (``task.action_deadband``,
