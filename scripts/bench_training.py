@@ -17,7 +17,7 @@ import time
 import jax
 
 from spacemod_mjx import baseline, benchmarks, ppo
-from spacemod_mjx.config import MorphologyConfig, PhysicsConfig, PPOConfig, TaskConfig
+from spacemod_mjx.config import MorphologyConfig, PPOConfig, PhysicsConfig, TaskConfig, from_dict, json_object
 from spacemod_mjx.envs import pursuit
 from spacemod_mjx.io import atomic_write_text
 
@@ -28,11 +28,14 @@ if __name__ == "__main__":
     p.add_argument("--brax-runs", type=int, default=2)
     p.add_argument("--env", default="meenv", choices=list(pursuit.ENVS))
     p.add_argument("--seed", type=int, default=0)
-    p.add_argument("--ppo", type=json.loads, default=None,
+    p.add_argument("--ppo", type=json_object, default=None,
                    help='PPOConfig overrides as JSON, e.g. \'{"num_envs": 256, "unroll_length": 8}\'')
     p.add_argument("--out", default=None)
     a = p.parse_args()
-    cfg = PPOConfig(**{**(a.ppo or {}), "total_steps": a.steps})
+    try:
+        cfg = from_dict(PPOConfig, {**(a.ppo or {}), "total_steps": a.steps})
+    except (TypeError, ValueError) as e:
+        p.error(str(e))
     task, phys, morph = TaskConfig(), PhysicsConfig(), MorphologyConfig()
     gs = benchmarks.random_genome_list(jax.random.PRNGKey(a.seed), a.population)
 

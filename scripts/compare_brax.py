@@ -22,7 +22,7 @@ import jax
 import numpy as np
 
 from spacemod_mjx import baseline, genome_json, policy_io, ppo
-from spacemod_mjx.config import GenomeConfig, MorphologyConfig, PhysicsConfig, PPOConfig, TaskConfig
+from spacemod_mjx.config import GenomeConfig, MorphologyConfig, PPOConfig, PhysicsConfig, TaskConfig, from_dict, json_object
 from spacemod_mjx.envs import pursuit
 from spacemod_mjx.io import atomic_write_text
 
@@ -66,11 +66,15 @@ if __name__ == "__main__":
     p.add_argument("--episodes", type=int, default=128)
     p.add_argument("--out", type=Path, required=True)
     p.add_argument("--plot", type=Path, default=None)
-    p.add_argument("--ppo", type=json.loads, default={}, help="PPOConfig overrides as JSON")
-    p.add_argument("--task", type=json.loads, default={}, help="TaskConfig overrides as JSON")
+    p.add_argument("--ppo", type=json_object, default={}, help="PPOConfig overrides as JSON")
+    p.add_argument("--task", type=json_object, default={}, help="TaskConfig overrides as JSON")
     a = p.parse_args()
-    cfg = PPOConfig(**{**a.ppo, "total_steps": a.steps})
-    task, phys, morph = TaskConfig(**a.task), PhysicsConfig(), MorphologyConfig()
+    try:
+        cfg = from_dict(PPOConfig, {**a.ppo, "total_steps": a.steps})
+        task = from_dict(TaskConfig, a.task)
+    except (TypeError, ValueError) as e:
+        p.error(str(e))
+    phys, morph = PhysicsConfig(), MorphologyConfig()
     g = genome_json.load(a.genome, GenomeConfig())
     env = pursuit.for_genome(a.env, g, task, phys, morph)
     evaluate = make_evaluator(env, cfg, a.episodes, seed=12345)

@@ -17,7 +17,7 @@ from pathlib import Path
 import jax
 
 from spacemod_mjx import genome_json, policy_io, ppo
-from spacemod_mjx.config import GenomeConfig, MorphologyConfig, PhysicsConfig, PPOConfig, TaskConfig
+from spacemod_mjx.config import GenomeConfig, MorphologyConfig, PPOConfig, PhysicsConfig, TaskConfig, from_dict, json_object
 from spacemod_mjx.envs import pursuit
 from spacemod_mjx.io import atomic_write_text
 
@@ -29,15 +29,18 @@ if __name__ == "__main__":
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--episodes", type=int, default=256)
     p.add_argument("--out", type=Path, required=True)
-    p.add_argument("--ppo", type=json.loads, default={}, help='PPOConfig overrides as JSON, e.g. \'{"num_envs": 128}\'')
-    p.add_argument("--task", type=json.loads, default={}, help="TaskConfig overrides as JSON")
-    p.add_argument("--physics", type=json.loads, default={}, help="PhysicsConfig overrides as JSON")
+    p.add_argument("--ppo", type=json_object, default={}, help='PPOConfig overrides as JSON, e.g. \'{"num_envs": 128}\'')
+    p.add_argument("--task", type=json_object, default={}, help="TaskConfig overrides as JSON")
+    p.add_argument("--physics", type=json_object, default={}, help="PhysicsConfig overrides as JSON")
     p.add_argument("--hang-dump", type=float, default=0, help="dump stacks and exit after this many s (0: off)")
     a = p.parse_args()
     if a.hang_dump:
         faulthandler.dump_traceback_later(a.hang_dump, exit=True)
-    cfg = PPOConfig(**{**a.ppo, "total_steps": a.steps})
-    task, phys = TaskConfig(**a.task), PhysicsConfig(**a.physics)
+    try:
+        cfg = from_dict(PPOConfig, {**a.ppo, "total_steps": a.steps})
+        task, phys = from_dict(TaskConfig, a.task), from_dict(PhysicsConfig, a.physics)
+    except (TypeError, ValueError) as e:
+        p.error(str(e))
     morph, gcfg = MorphologyConfig(), GenomeConfig()
     gs = [genome_json.load(g, gcfg) for g in a.genomes]
     res = ppo.train(a.seed, gs, a.env, cfg, task, phys, morph)

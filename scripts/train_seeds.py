@@ -20,7 +20,7 @@ import jax
 import numpy as np
 
 from spacemod_mjx import genome_json, policy_io, ppo
-from spacemod_mjx.config import GenomeConfig, MorphologyConfig, PhysicsConfig, PPOConfig, TaskConfig
+from spacemod_mjx.config import GenomeConfig, MorphologyConfig, PPOConfig, PhysicsConfig, TaskConfig, from_dict, json_object
 from spacemod_mjx.envs import pursuit
 from spacemod_mjx.io import atomic_write_text
 
@@ -43,12 +43,16 @@ if __name__ == "__main__":
     p.add_argument("--steps", type=int, default=PPOConfig.total_steps)
     p.add_argument("--episodes", type=int, default=256)
     p.add_argument("--out", type=Path, required=True)
-    p.add_argument("--ppo", type=json.loads, default={}, help='PPOConfig overrides as JSON, e.g. \'{"num_envs": 32}\'')
-    p.add_argument("--task", type=json.loads, default={}, help="TaskConfig overrides as JSON")
-    p.add_argument("--physics", type=json.loads, default={}, help="PhysicsConfig overrides as JSON")
+    p.add_argument("--ppo", type=json_object, default={}, help='PPOConfig overrides as JSON, e.g. \'{"num_envs": 32}\'')
+    p.add_argument("--task", type=json_object, default={}, help="TaskConfig overrides as JSON")
+    p.add_argument("--physics", type=json_object, default={}, help="PhysicsConfig overrides as JSON")
     a = p.parse_args()
-    cfg = PPOConfig(**{**a.ppo, "total_steps": a.steps})
-    task, phys, morph = TaskConfig(**a.task), PhysicsConfig(**a.physics), MorphologyConfig()
+    try:
+        cfg = from_dict(PPOConfig, {**a.ppo, "total_steps": a.steps})
+        task, phys = from_dict(TaskConfig, a.task), from_dict(PhysicsConfig, a.physics)
+    except (TypeError, ValueError) as e:
+        p.error(str(e))
+    morph = MorphologyConfig()
     g = genome_json.load(a.genome, GenomeConfig())
     res = ppo.train(a.seed, [g] * a.seeds, a.env, cfg, task, phys, morph)
     t0 = time.perf_counter()

@@ -563,6 +563,48 @@ def preset(name: str, **overrides) -> EvolveConfig:
     return EvolveConfig(**{**PRESETS[name], **overrides})
 
 
+
+def from_dict(cls, values: dict, strict: bool = True):
+    """``cls`` from a JSON object (``dataclasses.asdict``'s inverse): lists
+    become tuples and nested config dataclasses are built from their dicts,
+    so the result is hashable like one made in Python. ``strict``: a key
+    ``cls`` has no field for is a ValueError naming it (user overrides);
+    otherwise it is ignored. Bad values raise the config's own ValueError."""
+    if not isinstance(values, dict):
+        raise ValueError(f"{cls.__name__} overrides must be a JSON object, got {values!r}")
+    fields = {f.name: f for f in dataclasses.fields(cls)}
+    unknown = sorted(set(values) - set(fields))
+    if strict and unknown:
+        raise ValueError(f"{cls.__name__} has no option {unknown[0]!r} "
+                         f"(options: {', '.join(fields)})")
+    kwargs = {}
+    for name, v in values.items():
+        if name not in fields:
+            continue
+        default = fields[name].default
+        if dataclasses.is_dataclass(default):
+            v = from_dict(type(default), v, strict)
+        elif isinstance(v, list):
+            v = tuple(v)
+        number = lambda x: isinstance(x, (int, float)) and not isinstance(x, bool)
+        if number(default) and not (v is None or number(v)):
+            raise ValueError(f"{cls.__name__}.{name} must be a number, got {v!r}")
+        kwargs[name] = v
+    return cls(**kwargs)
+
+
+def json_object(text: str) -> dict:
+    """A command-line JSON object of config overrides (an argparse type)."""
+    import argparse
+    import json
+    try:
+        value = json.loads(text)
+    except json.JSONDecodeError as e:
+        raise argparse.ArgumentTypeError(f"not JSON ({e})") from None
+    if not isinstance(value, dict):
+        raise argparse.ArgumentTypeError(f"must be a JSON object like '{{\"num_envs\": 128}}', got {text!r}")
+    return value
+
 @dataclasses.dataclass(frozen=True)
 class ClusterConfig:
     """Processes that run one evolution together (``jax.distributed``; cluster.py).

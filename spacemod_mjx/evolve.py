@@ -39,7 +39,7 @@ import numpy as np
 from spacemod_mjx import __version__, canonical, fitness, morphology, outer_loop, tensorboard_log
 from spacemod_mjx import genome as G
 from spacemod_mjx import genome_json
-from spacemod_mjx.config import EvolveConfig, GenomeConfig, MorphologyConfig, preset  # noqa: F401 (re-exported)
+from spacemod_mjx.config import EvolveConfig, GenomeConfig, MorphologyConfig, from_dict, preset  # noqa: F401 (re-exported)
 from spacemod_mjx.io import atomic_write, atomic_write_text, claim_unused_dir, save_figure
 
 RUN_FORMAT = "spacemod-run/6"  # /6: timings.jsonl holds the wall times, no longer the records
@@ -60,19 +60,7 @@ def new_dir(out: Path) -> None:
 
 def config_from_dict(d: dict) -> EvolveConfig:
     """Inverse of dataclasses.asdict for EvolveConfig (tuples restored)."""
-    def build(cls, values):
-        kwargs = {}
-        for f in dataclasses.fields(cls):
-            if f.name not in values:
-                continue
-            v = values[f.name]
-            if dataclasses.is_dataclass(f.default):
-                v = build(type(f.default), v)
-            elif isinstance(v, list):
-                v = tuple(v)
-            kwargs[f.name] = v
-        return cls(**kwargs)
-    return build(EvolveConfig, d)
+    return from_dict(EvolveConfig, d, strict=False)
 
 
 def _saved_config(run: Path, formats: tuple[str, ...] = (RUN_FORMAT,)) -> dict:

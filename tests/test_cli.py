@@ -57,6 +57,32 @@ def test_bad_config_value_is_one_line(capsys):
     assert "module_edge must be positive" in capsys.readouterr().err
 
 
+def test_config_from_json_restores_tuples_and_names_bad_options():
+    from spacemod_mjx.config import EvolveConfig, PPOConfig, from_dict, json_object
+    cfg = from_dict(PPOConfig, {"hidden_sizes": [128, 128], "num_envs": 64})
+    assert cfg.hidden_sizes == (128, 128) and hash(cfg) == hash(PPOConfig(num_envs=64, hidden_sizes=(128, 128)))
+    saved = json.loads(json.dumps(dataclasses.asdict(EvolveConfig())))
+    assert from_dict(EvolveConfig, saved) == EvolveConfig()
+    assert from_dict(EvolveConfig, {**saved, "gone": 1}, strict=False) == EvolveConfig()
+    for bad, needle in (({"hidden_size": [8]}, "PPOConfig has no option 'hidden_size'"),
+                        ({"learning_rate": "fast"}, "PPOConfig.learning_rate must be a number, got 'fast'"),
+                        ({"num_envs": 0}, "num_envs must be a positive integer")):
+        with pytest.raises(ValueError, match=needle):
+            from_dict(PPOConfig, bad)
+    with pytest.raises(Exception, match="must be a JSON object"):
+        json_object("[1]")
+
+
+def test_script_config_overrides_fail_in_one_line(tmp_path):
+    r = subprocess.run([sys.executable, "scripts/train_ppo.py", str(GENOMES / "six_thrusters.json"),
+                        "--out", str(tmp_path / "run"), "--ppo", '{"hidden_size": [8]}'],
+                       capture_output=True, text=True, cwd=Path(__file__).parents[1])
+    assert r.returncode == 2 and "Traceback" not in r.stderr
+    assert r.stderr.strip().splitlines()[-1].startswith(
+        "train_ppo.py: error: PPOConfig has no option 'hidden_size' (options: total_steps, num_envs,")
+    assert not (tmp_path / "run").exists()
+
+
 def test_console_script_exit_codes_and_no_traceback(tmp_path):
     bad = tmp_path / "bad.json"
     bad.write_text('{"format": "spacemod-genome/1", "modules": [{"type": "robot"}]}')
