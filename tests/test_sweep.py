@@ -124,6 +124,14 @@ def test_summary_and_figures(tmp_path):
         assert f"{name} ({means[algo]:.1f})" in text
     verdict = "the paper's order." if means["ega"] > means["random"] else "not the paper's order"
     assert verdict in text and "on cpu" in text.lower()
+    # With an evaluation of the best body (episodes=0 skipped it), its row says how it did and how the misses ended.
+    evaluated = {**summary, "feenv": {**summary["feenv"], "ega": {
+        **summary["feenv"]["ega"], "best_success_rate": 0.75, "best_fuel_used": 1.9, "eval_episodes": 256,
+        "best_run": "ega-seed1", "best_id": 3,
+        "best_ended": {"captured": 0.75, "out_of_bounds": 0.01, "tank_empty": 0.24, "time_limit": 0.0}}}}
+    row = [line for line in sweep.comparison(out, BASE, ALGOS, SEEDS, evaluated).splitlines()
+           if line.startswith("| EGA")][0]
+    assert "success 0.75, fuel 1.90 kg; 24% ended with an empty tank (256 episodes; ega-seed1, id 3)" in row
 
 
 GROUP_ALSO = {"meenv": ("ega",)}
