@@ -175,7 +175,7 @@ def episode_outcome(env, control, key):
     """One fresh episode of ``env`` under ``control(state) -> action [3]``.
 
     Pure and unbatched (vmap it over keys [N, 2]). Returns (return, success,
-    fuel used kg, end time s, closest separation m at a control step, out of
+    fuel used kg, end time s, closest separation m (at any substep), out of
     bounds, tank empty), each [], from the steps up to the episode's end.
     """
     s = env.reset(key)
@@ -189,7 +189,7 @@ def episode_outcome(env, control, key):
         succ = jnp.maximum(succ, alive * s2.metrics["success"])
         out = jnp.maximum(out, alive * s2.metrics["out_of_bounds"])
         empty = live(env.tank_empty(s2.pipeline_state).astype(jnp.float32), empty)
-        closest = live(jnp.minimum(closest, s2.metrics["distance"]), closest)
+        closest = live(jnp.minimum(closest, s2.metrics["closest_distance"]), closest)
         return (s2, jnp.maximum(done, s2.done), ret, succ, live(s2.metrics["fuel_used"], fuel),
                 live(s2.metrics["time"], t), closest, out, empty), None
 

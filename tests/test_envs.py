@@ -87,6 +87,9 @@ def test_passing_through_the_shell_between_steps_counts():
     s2 = step(s, jnp.zeros(3))
     assert float(s2.metrics["distance"]) > TASK.d_work
     assert float(s2.metrics["success"]) == 1.0
+    # The interval's closest separation is the substeps' (this pass goes straight through the evader).
+    assert float(s2.metrics["closest_distance"]) < TASK.d_safe
+    assert float(s.metrics["closest_distance"]) == float(s.metrics["distance"])
 
 
 def test_too_close_is_not_success():

@@ -146,7 +146,8 @@ class PursuitEnv(Env):
         sim = scenario.initial_state(rng, self.model, self.phys,
                                      distance, self.task.start_velocity, wrench)
         zero = jnp.zeros((), jnp.float32)
-        metrics = {"distance": physics.separation(sim), "fuel_used": zero, "success": zero,
+        d = physics.separation(sim)
+        metrics = {"distance": d, "closest_distance": d, "fuel_used": zero, "success": zero,
                    "out_of_bounds": zero, "time": zero}
         return State(pipeline_state=sim, obs=self.observe(sim), reward=zero, done=zero,
                      metrics=metrics, info={"truncation": zero})
@@ -162,6 +163,7 @@ class PursuitEnv(Env):
         f32 = lambda x: jnp.asarray(x, jnp.float32)
         # Keys a wrapper added (brax's training loop adds "reward") are kept.
         metrics = {**state.metrics, "distance": physics.separation(sim),
+                   "closest_distance": jnp.min(info.distance),
                    "fuel_used": physics.fuel_used_kg(sim, self.phys),
                    "success": f32(outcome["success"]), "out_of_bounds": f32(outcome["out_of_bounds"]),
                    "time": sim.steps.astype(jnp.float32) * self.phys.control_interval}
@@ -248,8 +250,9 @@ class PursuitEnv(Env):
     def with_sim(self, state: State, sim: physics.SimState) -> State:
         """``state`` moved to the simulation state ``sim`` (a start set by
         hand, for example), with the observation and distance to match."""
+        d = physics.separation(sim)
         return state.replace(pipeline_state=sim, obs=self.observe(sim),
-                             metrics={**state.metrics, "distance": physics.separation(sim)})
+                             metrics={**state.metrics, "distance": d, "closest_distance": d})
 
     @property
     def plan(self) -> str:
