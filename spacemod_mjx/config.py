@@ -310,7 +310,10 @@ class TaskConfig:
     plan. "cheapest": arriving at whichever of 1,800, 2,400, ..., 7,200 s
     after the start needs the least delta-v now, so that the plan follows an
     evader that has fled instead of holding to the first arrival time. "off":
-    zeros, with the same layout and policy format. None: "fixed" in FEEnv,
+    zeros, with the same layout and policy format. "coast": the smallest
+    velocity change that puts the pursuer's coast, under the full gravity,
+    through the evader at any time 600 s or more ahead
+    (reference.velocity_to_gain_on_track). None: "fixed" in FEEnv,
     "cheapest" in MEEnv. Measured (docs/learning.md, six_thrusters, 800k
     steps): in FEEnv the fixed plan took capture from 83 % to 91-99 %; in
     MEEnv the fixed plan lowered capture (its arrival costs the whole tank
@@ -359,8 +362,8 @@ class TaskConfig:
             raise ValueError(f"action_deadband must be in [0, 1), got {self.action_deadband!r}")
         if not self.shaping_scale >= 0:
             raise ValueError(f"shaping_scale must be non-negative, got {self.shaping_scale!r}")
-        if self.plan not in (None, "off", "fixed", "cheapest"):
-            raise ValueError(f"plan must be null, 'off', 'fixed' or 'cheapest', got {self.plan!r}")
+        if self.plan not in (None, "off", "fixed", "cheapest", "coast"):
+            raise ValueError(f"plan must be null, 'off', 'fixed', 'cheapest' or 'coast', got {self.plan!r}")
         if not self.shaping_horizon > 0 or not isinstance(self.shaping_samples, int) or self.shaping_samples < 2:
             raise ValueError("need shaping_horizon > 0 and an integer shaping_samples >= 2")
         if not 0 <= self.d_safe < self.d_work:

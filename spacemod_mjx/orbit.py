@@ -380,19 +380,13 @@ def propagate(ref: ReferenceOrbit, t0, state: RelState, a_ext, dt, n: int,
     return state
 
 
-def coast_closest_point(ref: ReferenceOrbit, t, a: RelState, b: RelState, horizon: float, samples: int):
-    """Where a passes closest to b within ``horizon`` s if neither thrusts.
+def coast_track(ref: ReferenceOrbit, t, a: RelState, b: RelState, horizon: float, samples: int):
+    """Where a is relative to b over the next ``horizon`` s if neither thrusts.
 
     Both are integrated under the full differential gravity (RK4, ``samples``
-    static, evenly spaced over the horizon, one step apart). Near the closest
-    sample the relative motion is taken as a straight line, which places the
-    minimum between samples. The Clohessy-Wiltshire closed form
-    (``cw.closest_point``) is linear in the separation and, for the intercept
-    courses of a 50 km pursuit, errs by kilometres (tests/test_orbit.py),
-    as much as the capture shell is wide.
-
-    t: [] s; a, b: RelState. Returns (distance [] m, time from t [] s,
-    relative position a - b [3] m there, ECI axes).
+    static, evenly spaced over the horizon, one RK4 step apart, the first at
+    t). t: [] s; a, b: RelState. Returns (positions [samples, 3] m, velocities
+    [samples, 3] m/s) of a - b, ECI axes.
     """
     t = jnp.asarray(t, jnp.float32)
     dt = horizon / (samples - 1)
@@ -404,8 +398,16 @@ def coast_closest_point(ref: ReferenceOrbit, t, a: RelState, b: RelState, horizo
         return advance(s, t + i.astype(jnp.float32) * dt), (s.rho[0] - s.rho[1], s.v[0] - s.v[1])
 
     last, (d, u) = loops.scan(one, both, jnp.arange(samples - 1), unroll=10)
-    d = jnp.concatenate([d, (last.rho[0] - last.rho[1])[None]])
-    u = jnp.concatenate([u, (last.v[0] - last.v[1])[None]])
+    return (jnp.concatenate([d, (last.rho[0] - last.rho[1])[None]]),
+            jnp.concatenate([u, (last.v[0] - last.v[1])[None]]))
+
+
+def closest_on_track(d, u, dt: float):
+    """The closest approach of a sampled track (:func:`coast_track`, samples
+    ``dt`` s apart). Near the closest sample the relative motion is taken as a
+    straight line, which places the minimum between samples. Returns
+    (distance [] m, time from the first sample [] s, position [3] there)."""
+    samples = d.shape[0]
     i = jnp.argmin(jnp.sum(d * d, axis=-1))
     di, ui = d[i], u[i]
     lo = jnp.where(i > 0, -dt, 0.0)
@@ -413,6 +415,19 @@ def coast_closest_point(ref: ReferenceOrbit, t, a: RelState, b: RelState, horizo
     tau = jnp.clip(-vec.dot(di, ui) / jnp.maximum(vec.dot(ui, ui), 1e-12), lo, hi)
     p = di + ui * tau
     return jnp.sqrt(vec.dot(p, p)), i.astype(jnp.float32) * dt + tau, p
+
+
+def coast_closest_point(ref: ReferenceOrbit, t, a: RelState, b: RelState, horizon: float, samples: int):
+    """Where a passes closest to b within ``horizon`` s if neither thrusts
+    (:func:`coast_track`, then :func:`closest_on_track`). The
+    Clohessy-Wiltshire closed form (``cw.closest_point``) is linear in the
+    separation and, for the intercept courses of a 50 km pursuit, errs by
+    kilometres (tests/test_orbit.py), as much as the capture shell is wide.
+
+    t: [] s; a, b: RelState. Returns (distance [] m, time from t [] s,
+    relative position a - b [3] m there, ECI axes).
+    """
+    return closest_on_track(*coast_track(ref, t, a, b, horizon, samples), horizon / (samples - 1))
 
 # ----------------------------------------------------------------------------
 # Host helpers (numpy float64). The float64 reference orbit is *defined* from

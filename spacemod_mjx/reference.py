@@ -54,6 +54,39 @@ def velocity_to_gain(sim: physics.SimState, phys, cfg: ReferenceConfig = Referen
     return dv[jnp.argmin(jnp.sum(dv * dv, -1))]
 
 
+
+def velocity_to_gain_on_track(sim: physics.SimState, phys, track, dt: float,
+                              min_time_to_go: float = ReferenceConfig.min_time_to_go):
+    """The smallest velocity change [3] m/s, local frame, that puts the
+    pursuer on a course through the evader at any sample time of its coast
+    at least ``min_time_to_go`` ahead.
+
+    track: [S, 3] m, pursuer minus evader while both coast, ECI axes, ``dt`` s
+    apart from now (``orbit.coast_track``: the full differential gravity).
+    For the coasting miss z(T) at time T ahead, the velocity change that
+    removes it is -phi_rv(T)^-1 z(T), with phi_rv the Clohessy-Wiltshire
+    sensitivity of the position at T to a velocity change now. Only that
+    sensitivity is linearised, not the 50 km offset, so where the CW plan of
+    :func:`velocity_to_gain` misses its arrival by kilometres this one
+    misses by hundreds of metres; and as the arrival is free rather than on
+    a grid of epochs, a pursuer already on a near-intercept course is asked
+    for the small correction that course needs. Times where phi_rv is
+    singular (whole orbits; half orbits out of plane) ask for an infinite
+    change and are never chosen.
+    """
+    t = sim.steps.astype(jnp.float32) * phys.control_interval
+    ahead = jnp.arange(track.shape[0], dtype=jnp.float32) * dt
+
+    def gain(T, z):
+        _, phi_rv = cw.transition(sim.ref.mean_motion, T)
+        return -jnp.linalg.solve(phi_rv, orbit.lvlh(sim.ref, t + T) @ z)
+
+    dv = jax.vmap(gain)(jnp.maximum(ahead, min_time_to_go), track)
+    cost = jnp.sum(dv * dv, -1)
+    cost = jnp.where(jnp.isfinite(cost) & (ahead >= min_time_to_go), cost, jnp.inf)
+    best = jnp.argmin(cost)
+    return jnp.where(jnp.isfinite(cost[best]), dv[best], 0.0)
+
 def action(env, sim: physics.SimState, cfg: ReferenceConfig = ReferenceConfig()):
     """Physics demand [3] in [-1, 1] for ``env`` (a PursuitEnv) in state ``sim``
     (``env.action_for`` turns it into the env's action)."""

@@ -71,6 +71,31 @@ def test_reset_and_step_jit_with_documented_shapes():
     assert np.linalg.norm(cheap) <= np.linalg.norm(dv) * (1 + 1e-5)
 
 
+def test_coast_plan_is_an_intercept_under_the_full_gravity():
+    # From fresh 50 km starts, the "coast" plan applied at once puts the
+    # pursuer's coast through the 1 km shell (a median 0.4 km off); the CW
+    # plan to a fixed arrival misses by more (1.3 km). Applied, it leaves
+    # almost nothing to gain.
+    coast = env("feenv", PhysicsConfig(), dataclasses.replace(TASK, plan="coast"))
+    horizon, samples = TASK.shaping_horizon, TASK.shaping_samples
+
+    def trial(key):
+        s = coast.reset(key)
+        sim = s.pipeline_state
+        frame = orbit.lvlh(sim.ref, 0.0)
+        closest = lambda dv: orbit.coast_closest_point(
+            sim.ref, 0.0, sim.pursuer.replace(v=sim.pursuer.v + frame.T @ dv), sim.evader, horizon, samples)[0]
+        dv = coast.planned_velocity(sim)
+        after = sim.replace(pursuer=sim.pursuer.replace(v=sim.pursuer.v + frame.T @ dv))
+        return (s.obs[34:37], dv, closest(dv), closest(reference.velocity_to_gain(sim, coast.phys)),
+                coast.planned_velocity(after))
+
+    obs, dv, miss, miss_cw, again = map(np.asarray, jax.jit(jax.vmap(trial))(jax.random.split(jax.random.PRNGKey(3), 8)))
+    assert np.allclose(obs, dv / pursuit.VELOCITY_SCALE, atol=1e-6)
+    assert np.all(miss < TASK.d_work) and np.median(miss) < 0.5 * np.median(miss_cw), (miss, miss_cw)
+    assert np.all(np.linalg.norm(again, axis=-1) < 0.1 * np.linalg.norm(dv, axis=-1))
+
+
 def test_success_inside_the_shell_ends_with_bonus():
     reset, step = jitted()
     s = place(reset(jax.random.PRNGKey(1)), (600.0, 0.0, 0.0), (0.0, 0.0, 0.0))

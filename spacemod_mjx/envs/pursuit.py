@@ -35,7 +35,7 @@ turning frame:
        (``reference.velocity_to_gain``, the hand-made law's plan) / 50 m/s,
        arriving as :attr:`PursuitEnv.plan` says (``task.plan``): 4,200 s
        after the start in FEEnv, at the cheapest of several arrival times
-       in MEEnv
+       in MEEnv; or ``reference.velocity_to_gain_on_track`` ("coast")
 ====== ======================================================================
 
 The paper observes r_p - r_e and the inertial velocities. Inertial velocities
@@ -264,24 +264,32 @@ class PursuitEnv(Env):
             return "per body"
         return "cheapest" if self.fleeing else "fixed"
 
-    def planned_velocity(self, sim: physics.SimState) -> jax.Array:
+    def planned_velocity(self, sim: physics.SimState, track=None) -> jax.Array:
         """Observation entries 34:37 before scaling: the velocity to gain [3]
-        m/s of :attr:`plan`."""
+        m/s of :attr:`plan` (``track``: the coast track of :meth:`closest_point`,
+        if already computed)."""
         gain = lambda name: reference.velocity_to_gain(sim, self.phys, reference.PLANS[name])
         if self.plan == "off":
             return jnp.zeros(3)
+        if self.plan == "coast":
+            track = self.closest_point(sim)[3] if track is None else track
+            return reference.velocity_to_gain_on_track(
+                sim, self.phys, track, self.task.shaping_horizon / (self.task.shaping_samples - 1))
         if self.plan == "per body":
             return jnp.where(self.fleeing, gain("cheapest"), gain("fixed"))
         return gain(self.plan)
 
     def closest_point(self, sim: physics.SimState):
         """(distance [] m, time from now [] s, pursuer minus evader there [3] m
-        in the local frame at that time) of the closest approach within
-        ``task.shaping_horizon`` if neither thrusted from now on."""
+        in the local frame at that time, the whole coast track [samples, 3] m
+        in ECI axes) of the closest approach within ``task.shaping_horizon``
+        if neither thrusted from now on (``orbit.coast_track``)."""
         t = sim.steps.astype(jnp.float32) * self.phys.control_interval
-        d, dt, p = orbit.coast_closest_point(sim.ref, t, sim.pursuer, sim.evader,
-                                             self.task.shaping_horizon, self.task.shaping_samples)
-        return d, dt, attitude.mv(orbit.lvlh(sim.ref, t + dt), p)
+        task = self.task
+        track, velocity = orbit.coast_track(sim.ref, t, sim.pursuer, sim.evader,
+                                            task.shaping_horizon, task.shaping_samples)
+        d, dt, p = orbit.closest_on_track(track, velocity, task.shaping_horizon / (task.shaping_samples - 1))
+        return d, dt, attitude.mv(orbit.lvlh(sim.ref, t + dt), p), track
 
     def observe(self, sim: physics.SimState, closest=None) -> jax.Array:
         """The observation vector [OBS_SIZE] (layout in the module docstring);
@@ -293,7 +301,7 @@ class PursuitEnv(Env):
         _, v_p = physics.to_local(sim.ref, t, p.rho + p.rho_c, p.v + p.v_c)
         r_e, v_e = physics.to_local(sim.ref, t, e.rho + e.rho_c, e.v + e.v_c)
         r, v = physics.local_relative_state(sim, self.phys)
-        _, t_close, miss = self.closest_point(sim) if closest is None else closest
+        _, t_close, miss, track = self.closest_point(sim) if closest is None else closest
         fuel_left = 1.0 - sim.impulse / jnp.maximum(self.body.impulse_budget, 1e-9)
         time_left = 1.0 - sim.steps.astype(jnp.float32) / self.task.episode_steps
         q_local = attitude.quat_mul(attitude.mat_to_quat(frame), sim.q)
@@ -306,7 +314,7 @@ class PursuitEnv(Env):
             jnp.where(self.body.impulse_budget > 0, fuel_left, 0.0)[None], time_left[None],
             q_local, w_local / RATE_SCALE, miss / d, (t_close / self.task.shaping_horizon)[None],
             _log_scaled(miss, self.task.d_work), _log_scaled(r, self.task.d_work),
-            self.planned_velocity(sim) / vs,
+            self.planned_velocity(sim, track) / vs,
         ]).astype(jnp.float32)
 
 
