@@ -566,7 +566,6 @@ def preset(name: str, **overrides) -> EvolveConfig:
     return EvolveConfig(**{**PRESETS[name], **overrides})
 
 
-
 def from_dict(cls, values: dict, strict: bool = True):
     """``cls`` from a JSON object (``dataclasses.asdict``'s inverse): lists
     become tuples and nested config dataclasses are built from their dicts,
@@ -580,6 +579,7 @@ def from_dict(cls, values: dict, strict: bool = True):
     if strict and unknown:
         raise ValueError(f"{cls.__name__} has no option {unknown[0]!r} "
                          f"(options: {', '.join(fields)})")
+    number = lambda x: isinstance(x, (int, float)) and not isinstance(x, bool)
     kwargs = {}
     for name, v in values.items():
         if name not in fields:
@@ -589,7 +589,6 @@ def from_dict(cls, values: dict, strict: bool = True):
             v = from_dict(type(default), v, strict)
         elif isinstance(v, list):
             v = tuple(v)
-        number = lambda x: isinstance(x, (int, float)) and not isinstance(x, bool)
         if number(default) and not (v is None or number(v)):
             raise ValueError(f"{cls.__name__}.{name} must be a number, got {v!r}")
         kwargs[name] = v
@@ -607,6 +606,7 @@ def json_object(text: str) -> dict:
     if not isinstance(value, dict):
         raise argparse.ArgumentTypeError(f"must be a JSON object like '{{\"num_envs\": 128}}', got {text!r}")
     return value
+
 
 @dataclasses.dataclass(frozen=True)
 class ClusterConfig:
