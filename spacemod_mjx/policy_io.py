@@ -194,7 +194,7 @@ def episode_outcome(env, control, key):
                 live(s2.metrics["time"], t), closest, out, empty), None
 
     z = jnp.zeros((), jnp.float32)
-    init = (s, z, z, z, z, z, s.metrics["distance"], z, z)
+    init = (s, z, z, z, z, z, s.metrics["closest_distance"], z, z)
     (_, _, *outcome), _ = jax.lax.scan(one, init, None, length=env.task.episode_steps)
     return tuple(outcome)
 

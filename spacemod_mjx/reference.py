@@ -54,7 +54,6 @@ def velocity_to_gain(sim: physics.SimState, phys, cfg: ReferenceConfig = Referen
     return dv[jnp.argmin(jnp.sum(dv * dv, -1))]
 
 
-
 def velocity_to_gain_on_track(sim: physics.SimState, phys, track, dt: float,
                               min_time_to_go: float = ReferenceConfig.min_time_to_go):
     """The smallest velocity change [3] m/s, local frame, that puts the
@@ -86,6 +85,7 @@ def velocity_to_gain_on_track(sim: physics.SimState, phys, track, dt: float,
     cost = jnp.where(jnp.isfinite(cost) & (ahead >= min_time_to_go), cost, jnp.inf)
     best = jnp.argmin(cost)
     return jnp.where(jnp.isfinite(cost[best]), dv[best], 0.0)
+
 
 def action(env, sim: physics.SimState, cfg: ReferenceConfig = ReferenceConfig()):
     """Physics demand [3] in [-1, 1] for ``env`` (a PursuitEnv) in state ``sim``
