@@ -1,9 +1,9 @@
-"""Success rate and fuel of the CW reference pursuit law.
+"""Success rate and fuel of the hand-made pursuit laws (spacemod_mjx.reference).
 
-    python scripts/eval_reference.py --episodes 64 --out results/reference_controller.json
+    python scripts/eval_reference.py --episodes 256 --out results/reference_controller.json
 
-Runs the paper's Fig. 1 body and the six-thruster body on FEEnv and MEEnv, in
-rigid and paper dynamics, and prints a Markdown table.
+Runs each law on the paper's Fig. 1 body and the six-thruster body, on FEEnv
+and MEEnv, in rigid and paper dynamics, and prints a Markdown table.
 """
 
 import argparse
@@ -24,24 +24,27 @@ if __name__ == "__main__":
     p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("--episodes", type=int, default=64)
     p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--guidance", nargs="+", default=list(reference.GUIDANCE), choices=reference.GUIDANCE)
     p.add_argument("--out", type=Path, default=None)
     a = p.parse_args()
     rows = []
-    print("| body | env | dynamics | success | fuel used (kg, mean) | tank (kg) | mean time to success (s) |")
-    print("| --- | --- | --- | --- | --- | --- | --- |")
-    for body, path in BODIES.items():
-        g = genome_json.load(path)
-        for env_name in ("feenv", "meenv"):
-            for mode in ("rigid", "paper"):
-                start = time.perf_counter()
-                env = pursuit.for_genome(env_name, g, phys=PhysicsConfig(dynamics=mode))
-                r = reference.evaluate(env, a.episodes, a.seed)
-                r.update(body=body, env=env_name, dynamics=mode, seconds=time.perf_counter() - start)
-                rows.append(r)
-                t = r["mean_capture_time"]
-                print(f"| {body} | {env_name} | {mode} | {r['success_rate']:.0%} | {r['mean_fuel_used']:.2f} "
-                      f"| {r['tank_kg']:.2f} | {'-' if t is None else f'{t:.0f}'} |", flush=True)
+    print("| law | body | env | dynamics | success | fuel used (kg, mean) | tank (kg) | mean time to success (s) |")
+    print("| --- | --- | --- | --- | --- | --- | --- | --- |")
+    for law in a.guidance:
+        for body, path in BODIES.items():
+            g = genome_json.load(path)
+            for env_name in ("feenv", "meenv"):
+                for mode in ("rigid", "paper"):
+                    start = time.perf_counter()
+                    env = pursuit.for_genome(env_name, g, phys=PhysicsConfig(dynamics=mode))
+                    r = reference.evaluate(env, a.episodes, a.seed, reference.ReferenceConfig(guidance=law))
+                    r.update(law=law, body=body, env=env_name, dynamics=mode, seconds=time.perf_counter() - start)
+                    rows.append(r)
+                    t = r["mean_capture_time"]
+                    print(f"| {law} | {body} | {env_name} | {mode} | {r['success_rate']:.0%} | {r['mean_fuel_used']:.2f} "
+                          f"| {r['tank_kg']:.2f} | {'-' if t is None else f'{t:.0f}'} |", flush=True)
     if a.out:
         a.out.parent.mkdir(parents=True, exist_ok=True)
         atomic_write_text(a.out, json.dumps({"command": "python scripts/eval_reference.py --episodes "
-                                             f"{a.episodes} --seed {a.seed}", "rows": rows}, indent=1))
+                                             f"{a.episodes} --seed {a.seed} --guidance {' '.join(a.guidance)}",
+                                             "rows": rows}, indent=1))

@@ -512,7 +512,7 @@ class Render:
     """Task environment; default: the policy's, else feenv."""
     policy: Path | None = None
     """A policy checkpoint (spacemod train / RUN/policies/<id>); default for a
-    genome: the hand-made CW law of reference.py."""
+    genome: the hand-made coast law of reference.py."""
     seed: int = 0
     out: Path = Path("rollout.mp4")
     genome: GenomeConfig = GenomeConfig()

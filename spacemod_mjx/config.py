@@ -305,8 +305,8 @@ class TaskConfig:
 
     plan: str | None = None
     """What observation entries 34:37 hold: the velocity to gain for a CW
-    transfer onto the evader (reference.velocity_to_gain), the hand-made
-    law's plan. "fixed": arriving 4,200 s after the start, the law's own
+    transfer onto the evader (reference.velocity_to_gain), the CW law's
+    plan. "fixed": arriving 4,200 s after the start, the law's own
     plan. "cheapest": arriving at whichever of 1,800, 2,400, ..., 7,200 s
     after the start needs the least delta-v now, so that the plan follows an
     evader that has fled instead of holding to the first arrival time. "off":
@@ -428,7 +428,7 @@ class PPOConfig:
     state (the policy's mean starts near zero thrust; see ppo.make_networks).
     Exploration noise is paid for in fuel: at 0.3 a six-thruster body spends
     about 1 N s per newton of its thrust per step on noise alone, and the
-    hand-made law of reference.py, given the same noise, still succeeds at
+    CW law of reference.py, given the same noise, still succeeds at
     0.1 but not at 0.25 (a tank lasts tens of steps). 0.3 explores widely at
     first and PPO narrows it; 0.1 learned more slowly in our measurements
     (docs/learning.md)."""

@@ -1,13 +1,20 @@
-"""A hand-made pursuit law: Clohessy-Wiltshire targeting, re-planned every step.
+"""Hand-made pursuit laws, re-planned every control step.
 
-At every control step the law asks which relative velocity would carry the
-pursuer onto the evader after the time to go, under the linearised relative
-dynamics about the reference orbit (the CW equations), and burns toward it.
-It rides the free relative-orbit motion instead of fighting the differential
+Both ride the free relative-orbit motion instead of fighting the differential
 gravity, which a straight line-of-sight law would pay for at ~0.06 m/s^2 at
-50 km, more delta-v than any tank holds. It is the proof that the task can be
-solved with the paper's fuel and time, and the fuel baseline a learned policy
-must beat.
+50 km, more delta-v than any tank holds. They show that the task can be solved
+with the paper's fuel and time, and they are the baselines a learned policy is
+measured against.
+
+- ``"coast"`` (the default): while the pursuer's coast under the full gravity
+  would pass the evader more than ``miss_tolerance`` away, burn the smallest
+  velocity change that puts that coast through the evader at some time at
+  least ``min_time_to_go`` ahead (:func:`velocity_to_gain_on_track`); else
+  coast. An intercept, not a rendezvous: it never pays to stop.
+- ``"cw"``: burn toward the relative velocity that the Clohessy-Wiltshire
+  equations say carries the pursuer onto the evader at a planned arrival time
+  (:func:`velocity_to_gain`). The linear solution misses its arrival by
+  kilometres from 50 km, so it keeps correcting and spends nearly the tank.
 """
 
 from __future__ import annotations
@@ -20,8 +27,18 @@ import jax.numpy as jnp
 from spacemod_mjx import attitude, cw, orbit, physics
 
 
+GUIDANCE = ("coast", "cw")
+
+
 @dataclasses.dataclass(frozen=True)
 class ReferenceConfig:
+    guidance: str = "coast"
+    """One of :data:`GUIDANCE` (module docstring). The plans an observation
+    carries (:data:`PLANS`) read only the CW fields below."""
+    miss_tolerance: float = 500.0
+    """m; "coast" burns only while the predicted closest approach is farther
+    than this (half the capture shell's outer radius, as a margin for the
+    finite burns and the evader's flight)."""
     arrival: float = 4_200.0
     """s after the start at which the first plan arrives (about half an orbit,
     where a CW transfer is cheapest for this geometry)."""
@@ -29,17 +46,21 @@ class ReferenceConfig:
     """s; the plan never aims closer in time than this, so late re-plans stay gentle."""
     deadband: float = 0.2
     """m/s; smaller velocity corrections are skipped to save fuel."""
+
+    def __post_init__(self):
+        if self.guidance not in GUIDANCE:
+            raise ValueError(f"guidance must be one of {', '.join(GUIDANCE)}, not {self.guidance!r}")
     epochs: tuple[float, ...] = ()
     """s after the start. Empty: the plan arrives at ``arrival``. Otherwise
     at whichever of these epochs needs the least delta-v now."""
 
 
-# The plans an observation can carry (TaskConfig.plan).
-PLANS = {"fixed": ReferenceConfig(),
-         "cheapest": ReferenceConfig(epochs=tuple(1_800.0 + 600.0 * i for i in range(10)))}
+# The CW plans an observation can carry (TaskConfig.plan).
+PLANS = {"fixed": ReferenceConfig(guidance="cw"),
+         "cheapest": ReferenceConfig(guidance="cw", epochs=tuple(1_800.0 + 600.0 * i for i in range(10)))}
 
 
-def velocity_to_gain(sim: physics.SimState, phys, cfg: ReferenceConfig = ReferenceConfig()):
+def velocity_to_gain(sim: physics.SimState, phys, cfg: ReferenceConfig = ReferenceConfig(guidance="cw")):
     """The velocity change [3] m/s, local frame, that puts the pursuer on a CW
     transfer meeting the evader ``cfg.arrival`` s after the start, or at the
     cheapest of ``cfg.epochs`` (never less than ``cfg.min_time_to_go`` ahead)."""
@@ -88,12 +109,19 @@ def velocity_to_gain_on_track(sim: physics.SimState, phys, track, dt: float,
 
 
 def action(env, sim: physics.SimState, cfg: ReferenceConfig = ReferenceConfig()):
-    """Physics demand [3] in [-1, 1] for ``env`` (a PursuitEnv) in state ``sim``
-    (``env.action_for`` turns it into the env's action)."""
+    """Physics demand [3] in [-1, 1] of the law ``cfg.guidance`` for ``env``
+    (a PursuitEnv) in state ``sim`` (``env.action_for`` turns it into the
+    env's action)."""
     phys, body = env.phys, env.body
     t = sim.steps.astype(jnp.float32) * phys.control_interval
     frame = orbit.lvlh(sim.ref, t)
-    dv = frame.T @ velocity_to_gain(sim, phys, cfg)                       # ECI
+    if cfg.guidance == "coast":
+        miss, _, _, track = env.closest_point(sim)
+        gain = velocity_to_gain_on_track(sim, phys, track, env.track_interval, cfg.min_time_to_go)
+        gain = jnp.where(miss > cfg.miss_tolerance, gain, 0.0)
+    else:
+        gain = velocity_to_gain(sim, phys, cfg)
+    dv = frame.T @ gain                                                   # ECI
     dv = jnp.where(jnp.linalg.norm(dv) < cfg.deadband, 0.0, dv)
 
     # The demand is per axis of the guidance frame, as a fraction of the force

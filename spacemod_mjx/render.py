@@ -81,7 +81,7 @@ def track(env, control, key) -> Track:
 
 
 def reference_control(env):
-    """The hand-made CW law as a control (what a body without a policy flies)."""
+    """The hand-made law of reference.py as a control (what a body without a policy flies)."""
     return lambda s: env.action_for(reference.action(env, s.pipeline_state))
 
 

@@ -240,10 +240,16 @@ def test_population_of_100_random_genomes_stays_finite():
     assert final.obs.shape == (100, 1, pursuit.OBS_SIZE)
 
 
-def test_reference_law_succeeds_on_feenv():
+def test_reference_laws_succeed_on_feenv():
+    # The coast law intercepts on the full-gravity coast and then coasts; the
+    # CW law keeps correcting a linear plan's kilometres of miss.
     r = reference.evaluate(env(), 4, seed=0)
-    assert r["episodes"] == 4 and r["success_rate"] >= 0.25, r
-    assert 0 < r["mean_fuel_used"] <= r["tank_kg"] + 1e-6
+    cw = reference.evaluate(env(), 4, seed=0, cfg=reference.ReferenceConfig(guidance="cw"))
+    assert r["episodes"] == 4 and r["success_rate"] >= 0.75 and cw["success_rate"] >= 0.25, (r, cw)
+    assert 0 < r["mean_fuel_used"] < 0.5 * r["tank_kg"] and r["mean_fuel_used"] < 0.5 * cw["mean_fuel_used"]
+    assert 0 < cw["mean_fuel_used"] <= cw["tank_kg"] + 1e-6
+    with pytest.raises(ValueError, match="guidance must be one of coast, cw"):
+        reference.ReferenceConfig(guidance="lambert")
     assert sum(r["ended"].values()) == pytest.approx(1.0) and r["ended"]["captured"] == r["success_rate"]
     assert r["median_closest_failure"] is None or r["median_closest_failure"] > TASK.d_safe
 
@@ -262,10 +268,9 @@ def test_action_deadband_exponent_and_their_inverse():
 
 
 def test_predicted_miss_shaping_pays_for_a_collision_course():
-    # The reference law's first burn aims the pursuer at the evader (by CW,
-    # so it still misses by a few km under the full gravity): the separation
-    # barely changes in that step, the predicted miss collapses, and the
-    # shaping pays for it at once.
+    # The reference law's first burn aims the pursuer's coast at the evader:
+    # the separation barely changes in that step, the predicted miss
+    # collapses, and the shaping pays for it at once.
     reset, step = jitted()
     e = env()
     s = reset(jax.random.PRNGKey(0))

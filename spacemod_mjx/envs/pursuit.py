@@ -32,7 +32,7 @@ turning frame:
        log(1 + |z| / d_work)
 31:34  the relative position on the same log scale
 34:37  the velocity to gain for a CW transfer onto the evader
-       (``reference.velocity_to_gain``, the hand-made law's plan) / 50 m/s,
+       (``reference.velocity_to_gain``, the CW law's plan) / 50 m/s,
        arriving as :attr:`PursuitEnv.plan` says (``task.plan``): 4,200 s
        after the start in FEEnv, at the cheapest of several arrival times
        in MEEnv; or ``reference.velocity_to_gain_on_track`` ("coast")
@@ -273,8 +273,7 @@ class PursuitEnv(Env):
             return jnp.zeros(3)
         if self.plan == "coast":
             track = self.closest_point(sim)[3] if track is None else track
-            return reference.velocity_to_gain_on_track(
-                sim, self.phys, track, self.task.shaping_horizon / (self.task.shaping_samples - 1))
+            return reference.velocity_to_gain_on_track(sim, self.phys, track, self.track_interval)
         if self.plan == "per body":
             return jnp.where(self.fleeing, gain("cheapest"), gain("fixed"))
         return gain(self.plan)
@@ -288,8 +287,13 @@ class PursuitEnv(Env):
         task = self.task
         track, velocity = orbit.coast_track(sim.ref, t, sim.pursuer, sim.evader,
                                             task.shaping_horizon, task.shaping_samples)
-        d, dt, p = orbit.closest_on_track(track, velocity, task.shaping_horizon / (task.shaping_samples - 1))
+        d, dt, p = orbit.closest_on_track(track, velocity, self.track_interval)
         return d, dt, attitude.mv(orbit.lvlh(sim.ref, t + dt), p), track
+
+    @property
+    def track_interval(self) -> float:
+        """s between the samples of :meth:`closest_point`'s coast track."""
+        return self.task.shaping_horizon / (self.task.shaping_samples - 1)
 
     def observe(self, sim: physics.SimState, closest=None) -> jax.Array:
         """The observation vector [OBS_SIZE] (layout in the module docstring);
