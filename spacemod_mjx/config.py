@@ -319,6 +319,14 @@ class TaskConfig:
     MEEnv the fixed plan lowered capture (its arrival costs the whole tank
     once the evader has fled), and the cheapest one raised it."""
 
+    base_law: str = "off"
+    """"off": the action is the thrust demand, as in the paper. "coast": the
+    action is added to the demand of the coast law of reference.py, which
+    captures on its own (a residual policy): PPO starts from a controller
+    that intercepts and learns what this body does better, in fuel and in
+    the burns its thrusters and wheels can make. The law reads its intercept
+    from the observation, so the plan is "coast" (unset, or set to it)."""
+
     train_start_distance_min: float = 0.0
     """m. 0: training episodes start at start_distance, like every other
     episode. Above 0, training episodes (only those) start at a distance drawn
@@ -364,6 +372,11 @@ class TaskConfig:
             raise ValueError(f"shaping_scale must be non-negative, got {self.shaping_scale!r}")
         if self.plan not in (None, "off", "fixed", "cheapest", "coast"):
             raise ValueError(f"plan must be null, 'off', 'fixed', 'cheapest' or 'coast', got {self.plan!r}")
+        if self.base_law not in ("off", "coast"):
+            raise ValueError(f"base_law must be 'off' or 'coast', got {self.base_law!r}")
+        if self.base_law == "coast" and self.plan not in (None, "coast"):
+            raise ValueError(f"base_law 'coast' reads the coast plan from the observation; plan must be "
+                             f"'coast' or null, got {self.plan!r}")
         if not self.shaping_horizon > 0 or not isinstance(self.shaping_samples, int) or self.shaping_samples < 2:
             raise ValueError("need shaping_horizon > 0 and an integer shaping_samples >= 2")
         if not 0 <= self.d_safe < self.d_work:

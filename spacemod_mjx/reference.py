@@ -112,15 +112,29 @@ def action(env, sim: physics.SimState, cfg: ReferenceConfig = ReferenceConfig())
     """Physics demand [3] in [-1, 1] of the law ``cfg.guidance`` for ``env``
     (a PursuitEnv) in state ``sim`` (``env.action_for`` turns it into the
     env's action)."""
+    if cfg.guidance == "coast":
+        miss, _, _, track = env.closest_point(sim)
+        gain = coast_gain(miss, velocity_to_gain_on_track(sim, env.phys, track, env.track_interval,
+                                                          cfg.min_time_to_go), cfg)
+    else:
+        gain = velocity_to_gain(sim, env.phys, cfg)
+    return demand_for(env, sim, gain, cfg)
+
+
+def coast_gain(miss, gain, cfg: ReferenceConfig = ReferenceConfig()):
+    """The coast law's velocity change [3]: the intercept's ``gain`` [3] m/s
+    while the predicted closest approach ``miss`` [] m is outside
+    ``cfg.miss_tolerance``, else none."""
+    return jnp.where(miss > cfg.miss_tolerance, gain, 0.0)
+
+
+def demand_for(env, sim: physics.SimState, gain, cfg: ReferenceConfig = ReferenceConfig()):
+    """Physics demand [3] in [-1, 1] that makes the velocity change ``gain``
+    [3] m/s (local frame) in one burn as far as ``env``'s body can push,
+    or none where it is under ``cfg.deadband``."""
     phys, body = env.phys, env.body
     t = sim.steps.astype(jnp.float32) * phys.control_interval
     frame = orbit.lvlh(sim.ref, t)
-    if cfg.guidance == "coast":
-        miss, _, _, track = env.closest_point(sim)
-        gain = velocity_to_gain_on_track(sim, phys, track, env.track_interval, cfg.min_time_to_go)
-        gain = jnp.where(miss > cfg.miss_tolerance, gain, 0.0)
-    else:
-        gain = velocity_to_gain(sim, phys, cfg)
     dv = frame.T @ gain                                                   # ECI
     dv = jnp.where(jnp.linalg.norm(dv) < cfg.deadband, 0.0, dv)
 

@@ -96,6 +96,29 @@ def test_coast_plan_is_an_intercept_under_the_full_gravity():
     assert np.all(np.linalg.norm(again, axis=-1) < 0.1 * np.linalg.norm(dv, axis=-1))
 
 
+def test_residual_policy_adds_its_action_to_the_coast_law():
+    # base_law "coast": a zero action flies the law itself (read from the
+    # observation, no second orbit prediction); an action adds to its demand.
+    task = dataclasses.replace(TASK, base_law="coast")
+    res, law = env("feenv", PhysicsConfig(), task), env("feenv", PhysicsConfig(), dataclasses.replace(TASK, plan="coast"))
+    assert res.plan == "coast"
+    reset, step = jitted("feenv", PhysicsConfig(), task)
+
+    def pair(key, a):
+        s = reset(key)
+        by_law = law.step(law.reset(key), law.action_for(reference.action(law, s.pipeline_state)))
+        return step(s, a).pipeline_state.pursuer.v, by_law.pipeline_state.pursuer.v, s.pipeline_state.pursuer.v
+
+    keys = jax.random.split(jax.random.PRNGKey(4), 4)
+    v_res, v_law, v0 = map(np.asarray, jax.jit(jax.vmap(pair, (0, None)))(keys, jnp.zeros(3)))
+    assert np.allclose(v_res, v_law, atol=1e-4) and np.all(np.linalg.norm(v_law - v0, axis=-1) > 0.5)
+    # (Where the law's demand is already full on an axis, a push that way clips.)
+    push = [np.asarray(jax.jit(jax.vmap(pair, (0, None)))(keys, jnp.array([0.0, 0.0, u]))[0]) for u in (1.0, -1.0)]
+    assert np.all(np.maximum(*(np.linalg.norm(v - v_res, axis=-1) for v in push)) > 0.05)
+    with pytest.raises(ValueError, match="base_law 'coast' reads the coast plan"):
+        dataclasses.replace(TASK, base_law="coast", plan="fixed")
+
+
 def test_success_inside_the_shell_ends_with_bonus():
     reset, step = jitted()
     s = place(reset(jax.random.PRNGKey(1)), (600.0, 0.0, 0.0), (0.0, 0.0, 0.0))

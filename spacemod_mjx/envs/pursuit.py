@@ -58,6 +58,11 @@ scale (0.4 at 500 m, 1.1 at 2 km, 3.9 at 50 km) resolves the last kilometres
 as finely as the first tens. Entries 34:37 are a plan, not a command: the
 policy decides when and how much of it to fly. Each of the three raised the
 capture rate sharply (docs/learning.md).
+
+The action [3] in [-1, 1] is a force demand per axis of the guidance frame
+(:meth:`PursuitEnv.demand`). With ``task.base_law = "coast"`` it is added to
+the demand of reference.py's coast law (:meth:`PursuitEnv.base_demand`): a
+residual policy, which starts from a controller that already intercepts.
 """
 
 from __future__ import annotations
@@ -77,6 +82,7 @@ from spacemod_mjx.config import MorphologyConfig, PhysicsConfig, TaskConfig
 OBS_SIZE = 37
 REL_POSITION = slice(0, 3)   # in the observation, / start_distance
 MISS = slice(24, 27)         # the zero-effort miss, / start_distance
+PLAN = slice(34, 37)         # the plan's velocity to gain, / VELOCITY_SCALE
 VELOCITY_SCALE = 50.0   # m/s
 RATE_SCALE = 1.0        # rad/s
 
@@ -154,8 +160,10 @@ class PursuitEnv(Env):
 
     def step(self, state: State, action: jax.Array) -> State:
         sim0 = state.pipeline_state
-        sim, info = physics.control_step(self.body, self.phys, self.fleeing, sim0,
-                                         self.demand(action))
+        demand = self.demand(action)
+        if self.task.base_law == "coast":
+            demand = jnp.clip(demand + self.base_demand(sim0, state.obs), -1.0, 1.0)
+        sim, info = physics.control_step(self.body, self.phys, self.fleeing, sim0, demand)
         closest = self.closest_point(sim)       # shared by the reward and the observation
         outcome = self.outcome(sim0, sim, info, closest, state.obs)
         done = outcome["success"] | outcome["out_of_bounds"] | outcome["spent"] | outcome["timeout"]
@@ -217,6 +225,13 @@ class PursuitEnv(Env):
         m = jnp.abs(a) if db == 0 else jnp.maximum(jnp.abs(a) - db, 0.0) / (1.0 - db)
         return jnp.sign(a) * (m if p == 1 else m ** p)
 
+    def base_demand(self, sim: physics.SimState, obs):
+        """The coast law's demand [3] in ``sim`` (``task.base_law``), from its
+        observation ``obs`` [OBS_SIZE], which holds the law's intercept (the
+        coast plan) and the predicted miss: no second orbit prediction."""
+        miss = jnp.linalg.norm(obs[MISS]) * self.task.start_distance
+        return reference.demand_for(self, sim, reference.coast_gain(miss, obs[PLAN] * VELOCITY_SCALE))
+
     def action_for(self, demand):
         """The action [3] whose :meth:`demand` is ``demand`` [3] (zero stays zero)."""
         d = jnp.clip(demand, -1.0, 1.0)
@@ -260,6 +275,8 @@ class PursuitEnv(Env):
         FEEnv and "cheapest" in MEEnv ("per body" where ``fleeing`` is traced)."""
         if self.task.plan:
             return self.task.plan
+        if self.task.base_law == "coast":
+            return "coast"
         if not isinstance(self.fleeing, bool):
             return "per body"
         return "cheapest" if self.fleeing else "fixed"
