@@ -46,13 +46,13 @@ class ReferenceConfig:
     """s; the plan never aims closer in time than this, so late re-plans stay gentle."""
     deadband: float = 0.2
     """m/s; smaller velocity corrections are skipped to save fuel."""
+    epochs: tuple[float, ...] = ()
+    """s after the start. Empty: the plan arrives at ``arrival``. Otherwise
+    at whichever of these epochs needs the least delta-v now."""
 
     def __post_init__(self):
         if self.guidance not in GUIDANCE:
             raise ValueError(f"guidance must be one of {', '.join(GUIDANCE)}, not {self.guidance!r}")
-    epochs: tuple[float, ...] = ()
-    """s after the start. Empty: the plan arrives at ``arrival``. Otherwise
-    at whichever of these epochs needs the least delta-v now."""
 
 
 # The CW plans an observation can carry (TaskConfig.plan).
