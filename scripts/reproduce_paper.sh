@@ -10,7 +10,10 @@
 #   RUNS/feenv  EGA on FEEnv, seeds 0 1 2 (section 4.2)
 # and scripts/publish_reproduction.py then writes OUT (default results/):
 # summary.json, comparison.md and the figures. PRESET=smoke runs the same
-# steps at the smoke scale, to check them in minutes on a CPU.
+# steps at the smoke scale, to check them in minutes on a CPU. FLAGS adds
+# options to a new group's `spacemod sweep` (a resumed group keeps its own),
+# for example FLAGS="--task.base-law coast --ppo.init-noise-std 0.1" trains
+# every body as a residual over the coast law (docs/learning.md).
 #
 # Every step resumes: if the script is stopped (a time limit, a crash), run
 # it again and the group continues from its last finished generation.
@@ -27,11 +30,12 @@ runs=${1:-runs/paper}
 generations=${2:-50}
 out=${3:-results}
 preset=${PRESET:-paper}
+read -r -a flags <<< "${FLAGS:-}"
 
 if [[ -f $runs/sweep.json ]]; then
     spacemod sweep --resume "$runs" --generations "$generations"
 else
     spacemod sweep --preset "$preset" --env meenv --algos ega ga random --also feenv:ega --seeds 0 1 2 \
-        --generations "$generations" --out "$runs"
+        --generations "$generations" --out "$runs" "${flags[@]}"
 fi
 python scripts/publish_reproduction.py "$runs/feenv" "$runs/meenv" --out "$out"
