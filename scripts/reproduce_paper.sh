@@ -12,7 +12,7 @@
 # summary.json, comparison.md and the figures. PRESET=smoke runs the same
 # steps at the smoke scale, to check them in minutes on a CPU. FLAGS adds
 # options to a new group's `spacemod sweep` (a resumed group keeps its own),
-# for example FLAGS="--task.base-law coast --ppo.init-noise-std 0.1" trains
+# for example FLAGS="--task.base-law coast --ppo.init-noise-std 0.03" trains
 # every body as a residual over the coast law (docs/learning.md).
 #
 # Every step resumes: if the script is stopped (a time limit, a crash), run

@@ -445,8 +445,8 @@ class PPOConfig:
     0.1 but not at 0.25 (a tank lasts tens of steps). 0.3 explores widely at
     first and PPO narrows it; 0.1 learned more slowly in early FEEnv runs and
     gives the same MEEnv mean over five seeds (docs/learning.md). A residual
-    policy (TaskConfig.base_law) wants 0.1: at 0.3 its noise spends the fuel
-    the law needs."""
+    policy (TaskConfig.base_law) wants little: at 0.3 its noise spends the
+    fuel the law needs, and 0.03 stays closer to the law than 0.1."""
     learning_rate_end: float | None = None
     """None: the learning rate stays learning_rate throughout (as in the
     paper and brax's ppo.train). A number: it falls linearly to this value

@@ -10,6 +10,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from spacemod_mjx import genome_json
 from spacemod_mjx.cli import main
 
 from conftest import GENOMES
@@ -81,6 +82,12 @@ def test_script_config_overrides_fail_in_one_line(tmp_path):
     assert r.stderr.strip().splitlines()[-1].startswith(
         "train_ppo.py: error: PPOConfig has no option 'hidden_size' (options: total_steps, num_envs,")
     assert not (tmp_path / "run").exists()
+    bad = tmp_path / "bad.json"
+    bad.write_text('{"format": "spacemod-genome/1", "modules": []}')
+    r = subprocess.run([sys.executable, "scripts/eval_reference.py", "--genomes", str(bad)],
+                       capture_output=True, text=True, cwd=Path(__file__).parents[1])
+    assert r.returncode == 2 and "Traceback" not in r.stderr
+    assert r.stderr.strip().splitlines()[-1] == f"eval_reference.py: error: {bad}: {genome_json.FORMAT}: 'modules' must be a non-empty list"
 
 
 def test_console_script_exit_codes_and_no_traceback(tmp_path):
