@@ -14,7 +14,6 @@ import time
 from pathlib import Path
 
 from spacemod_mjx import genome_json, reference
-from spacemod_mjx.genome_json import GenomeError
 from spacemod_mjx.config import PhysicsConfig
 from spacemod_mjx.envs import pursuit
 from spacemod_mjx.io import atomic_write_text
@@ -34,7 +33,7 @@ if __name__ == "__main__":
     a = p.parse_args()
     try:
         bodies = {path.stem: genome_json.load(path) for path in a.genomes}
-    except GenomeError as e:
+    except genome_json.GenomeError as e:
         p.error(str(e))
     rows = []
     print("| law | body | env | dynamics | success | fuel used (kg, mean) | tank (kg) | mean time to success (s) |")

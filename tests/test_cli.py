@@ -87,7 +87,8 @@ def test_script_config_overrides_fail_in_one_line(tmp_path):
     r = subprocess.run([sys.executable, "scripts/eval_reference.py", "--genomes", str(bad)],
                        capture_output=True, text=True, cwd=Path(__file__).parents[1])
     assert r.returncode == 2 and "Traceback" not in r.stderr
-    assert r.stderr.strip().splitlines()[-1] == f"eval_reference.py: error: {bad}: {genome_json.FORMAT}: 'modules' must be a non-empty list"
+    assert r.stderr.strip().splitlines()[-1] == (
+        f"eval_reference.py: error: {bad}: {genome_json.FORMAT}: 'modules' must be a non-empty list")
 
 
 def test_console_script_exit_codes_and_no_traceback(tmp_path):
