@@ -17,7 +17,7 @@ import time
 import jax
 
 from spacemod_mjx import baseline, benchmarks, ppo
-from spacemod_mjx.config import MorphologyConfig, PPOConfig, PhysicsConfig, TaskConfig, from_dict, json_object
+from spacemod_mjx.config import MorphologyConfig, PPOConfig, PhysicsConfig, TaskConfig, from_flag, json_object
 from spacemod_mjx.envs import pursuit
 from spacemod_mjx.io import atomic_write_text
 
@@ -32,10 +32,7 @@ if __name__ == "__main__":
                    help='PPOConfig overrides as JSON, e.g. \'{"num_envs": 256, "unroll_length": 8}\'')
     p.add_argument("--out", default=None)
     a = p.parse_args()
-    try:
-        cfg = from_dict(PPOConfig, {**(a.ppo or {}), "total_steps": a.steps})
-    except (TypeError, ValueError) as e:
-        p.error(str(e))
+    cfg = from_flag(p, PPOConfig, {**(a.ppo or {}), "total_steps": a.steps})
     task, phys, morph = TaskConfig(), PhysicsConfig(), MorphologyConfig()
     gs = benchmarks.random_genome_list(jax.random.PRNGKey(a.seed), a.population)
 

@@ -22,7 +22,7 @@ import jax
 import numpy as np
 
 from spacemod_mjx import baseline, genome_json, policy_io, ppo
-from spacemod_mjx.config import GenomeConfig, MorphologyConfig, PPOConfig, PhysicsConfig, TaskConfig, from_dict, json_object
+from spacemod_mjx.config import GenomeConfig, MorphologyConfig, PPOConfig, PhysicsConfig, TaskConfig, from_flag, json_object
 from spacemod_mjx.envs import pursuit
 from spacemod_mjx.io import atomic_write_text
 
@@ -69,11 +69,8 @@ if __name__ == "__main__":
     p.add_argument("--ppo", type=json_object, default={}, help="PPOConfig overrides as JSON")
     p.add_argument("--task", type=json_object, default={}, help="TaskConfig overrides as JSON")
     a = p.parse_args()
-    try:
-        cfg = from_dict(PPOConfig, {**a.ppo, "total_steps": a.steps})
-        task = from_dict(TaskConfig, a.task)
-    except (TypeError, ValueError) as e:
-        p.error(str(e))
+    cfg = from_flag(p, PPOConfig, {**a.ppo, "total_steps": a.steps})
+    task = from_flag(p, TaskConfig, a.task)
     phys, morph = PhysicsConfig(), MorphologyConfig()
     g = genome_json.load(a.genome, GenomeConfig())
     env = pursuit.for_genome(a.env, g, task, phys, morph)

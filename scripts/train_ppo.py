@@ -17,7 +17,7 @@ from pathlib import Path
 import jax
 
 from spacemod_mjx import genome_json, policy_io, ppo
-from spacemod_mjx.config import GenomeConfig, MorphologyConfig, PPOConfig, PhysicsConfig, TaskConfig, from_dict, json_object
+from spacemod_mjx.config import GenomeConfig, MorphologyConfig, PPOConfig, PhysicsConfig, TaskConfig, from_flag, json_object
 from spacemod_mjx.envs import pursuit
 from spacemod_mjx.io import atomic_write_text
 
@@ -36,11 +36,8 @@ if __name__ == "__main__":
     a = p.parse_args()
     if a.hang_dump:
         faulthandler.dump_traceback_later(a.hang_dump, exit=True)
-    try:
-        cfg = from_dict(PPOConfig, {**a.ppo, "total_steps": a.steps})
-        task, phys = from_dict(TaskConfig, a.task), from_dict(PhysicsConfig, a.physics)
-    except (TypeError, ValueError) as e:
-        p.error(str(e))
+    cfg = from_flag(p, PPOConfig, {**a.ppo, "total_steps": a.steps})
+    task, phys = from_flag(p, TaskConfig, a.task), from_flag(p, PhysicsConfig, a.physics)
     morph, gcfg = MorphologyConfig(), GenomeConfig()
     gs = [genome_json.load(g, gcfg) for g in a.genomes]
     res = ppo.train(a.seed, gs, a.env, cfg, task, phys, morph)

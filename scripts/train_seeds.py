@@ -20,7 +20,7 @@ import jax
 import numpy as np
 
 from spacemod_mjx import genome_json, policy_io, ppo
-from spacemod_mjx.config import GenomeConfig, MorphologyConfig, PPOConfig, PhysicsConfig, TaskConfig, from_dict, json_object
+from spacemod_mjx.config import GenomeConfig, MorphologyConfig, PPOConfig, PhysicsConfig, TaskConfig, from_flag, json_object
 from spacemod_mjx.envs import pursuit
 from spacemod_mjx.io import atomic_write_text
 
@@ -47,11 +47,8 @@ if __name__ == "__main__":
     p.add_argument("--task", type=json_object, default={}, help="TaskConfig overrides as JSON")
     p.add_argument("--physics", type=json_object, default={}, help="PhysicsConfig overrides as JSON")
     a = p.parse_args()
-    try:
-        cfg = from_dict(PPOConfig, {**a.ppo, "total_steps": a.steps})
-        task, phys = from_dict(TaskConfig, a.task), from_dict(PhysicsConfig, a.physics)
-    except (TypeError, ValueError) as e:
-        p.error(str(e))
+    cfg = from_flag(p, PPOConfig, {**a.ppo, "total_steps": a.steps})
+    task, phys = from_flag(p, TaskConfig, a.task), from_flag(p, PhysicsConfig, a.physics)
     morph = MorphologyConfig()
     g = genome_json.load(a.genome, GenomeConfig())
     res = ppo.train(a.seed, [g] * a.seeds, a.env, cfg, task, phys, morph)

@@ -610,6 +610,15 @@ def from_dict(cls, values: dict, strict: bool = True):
     return cls(**kwargs)
 
 
+def from_flag(parser, cls, values: dict):
+    """:func:`from_dict` for a script's JSON flag: a bad option or value ends
+    the script with ``parser``'s one-line usage error instead of a traceback."""
+    try:
+        return from_dict(cls, values)
+    except (TypeError, ValueError) as e:
+        parser.error(str(e))
+
+
 def json_object(text: str) -> dict:
     """A command-line JSON object of config overrides (an argparse type)."""
     import argparse
