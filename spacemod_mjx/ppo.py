@@ -407,6 +407,11 @@ def population(env: pursuit.PursuitEnv, in_axes, cfg: PPOConfig, updates: int | 
     if over not in ("map", "vmap"):
         raise ValueError(f"over must be 'map' or 'vmap', got {over!r}")
 
+    # Jitted so that the trace of an update is made once and reused: the cond
+    # below and the shape of its skipped branch would each trace it again.
+    # Tracing is most of the cost of building a program on a CPU.
+    update_traced = jax.jit(update_one)
+
     def chunk_one(m, model, body, active):
         # A run whose updates are not a multiple of k ends on a shorter chunk.
         # It runs through this same program with the updates past ``active``
@@ -414,13 +419,13 @@ def population(env: pursuit.PursuitEnv, in_axes, cfg: PPOConfig, updates: int | 
         # (about 50 s on a GPU) to save a few updates. ``active`` is the same
         # for every member, so under vmap the cond stays a branch.
         def skip(m):
-            curve = jax.eval_shape(lambda m: update_one(m, model, body)[1], m)
+            curve = jax.eval_shape(update_traced, m, model, body)[1]
             return m, jax.tree_util.tree_map(lambda c: jnp.full(c.shape, jnp.nan, c.dtype)
                                              if jnp.issubdtype(c.dtype, jnp.floating)
                                              else jnp.zeros(c.shape, c.dtype), curve)
 
         def body_fn(m, i):
-            return jax.lax.cond(i < active, lambda m: update_one(m, model, body), skip, m)
+            return jax.lax.cond(i < active, lambda m: update_traced(m, model, body), skip, m)
         return jax.lax.scan(body_fn, m, jnp.arange(k))
 
     def batched(fn, n_shared=0):
@@ -443,18 +448,22 @@ def population(env: pursuit.PursuitEnv, in_axes, cfg: PPOConfig, updates: int | 
             xs = (x, moving, bodies)
             if p == 1:
                 xs = jax.tree_util.tree_map(lambda a: jnp.concatenate([a, a]), xs)
+            fixed = [l for l, a in zip(leaves, axes) if a is None]
 
-            def one(i):
+            # Everything as arguments, nothing closed over, so that the trace
+            # made for the output shapes is the one the loop reuses.
+            @jax.jit
+            def one(i, xs, fixed, shared):
                 xi, mov, body = jax.tree_util.tree_map(lambda a: a[i], xs)
-                it = iter(mov)
-                model = treedef.unflatten([next(it) if a is not None else l for l, a in zip(leaves, axes)])
+                it_mov, it_fixed = iter(mov), iter(fixed)
+                model = treedef.unflatten([next(it_mov) if a is not None else next(it_fixed) for a in axes])
                 return fn(xi, model, body, *shared)
 
             out = jax.tree_util.tree_map(lambda s: jnp.zeros((max(p, 2),) + s.shape, s.dtype),
-                                         jax.eval_shape(one, 0))
+                                         jax.eval_shape(one, jnp.int32(0), xs, fixed, shared))
 
             def loop(i, out):
-                return jax.tree_util.tree_map(lambda o, y: o.at[i].set(y), out, one(i))
+                return jax.tree_util.tree_map(lambda o, y: o.at[i].set(y), out, one(i, xs, fixed, shared))
             out = jax.lax.fori_loop(0, jax.lax.optimization_barrier(jnp.int32(p)), loop, out)
             return jax.tree_util.tree_map(lambda o: o[:p], out)
         return mapped

@@ -57,10 +57,12 @@ def test_unrolled_control_step_matches_rolled(monkeypatch):
     the step (unrolled, its small products written per component, ``vec``)
     is the CPU's to float32 round-off. One step, because the tumbling body
     turns round-off in its attitude (1e-6 rad) into millimetres within two.
-    Five substeps per loop iteration where unrolled (the rolled CPU loop
-    ignores ``substep_unroll``)."""
+    At the default substep_unroll, the form a GPU runs: a larger one only
+    sets ``lax.scan``'s unroll of the substep loop, and at 5 this program
+    took twice as long to compile (73 against 40 s for this test on a 2-core
+    CPU)."""
     model, in_axes, body, _ = test_physics.bodies()
-    phys = PhysicsConfig(substep_unroll=5)
+    phys = PhysicsConfig()
 
     def one(key, m, b):
         state = scenario.initial_state(key, m, phys)
