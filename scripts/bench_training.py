@@ -6,7 +6,11 @@ Trains P random bodies at once with spacemod's trainer, then trains
 ``--brax-runs`` of the same bodies with brax's ppo.train, one after another,
 with the same hyper-parameters and steps per body. The brax time for all P is
 the measured mean per body times P. Wall times include compilation, since a
-user running brax body by body pays it for each body.
+user running brax body by body pays it for each body. brax runs without its
+evaluation rollouts (``run_evals=False``, as ``spacemod bench`` runs it): our
+trainer has no such pass, and brax's default two of them (128 envs x a whole
+episode each, and their compilation) would be charged to brax alone.
+``--brax-evals 2`` puts them back, as this script ran brax before.
 """
 
 import argparse
@@ -28,11 +32,15 @@ if __name__ == "__main__":
     p.add_argument("--brax-runs", type=int, default=2)
     p.add_argument("--env", default="meenv", choices=list(pursuit.ENVS))
     p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--brax-evals", type=int, default=0,
+                   help="brax's own evaluation points (its num_evals with run_evals); 0: none")
     p.add_argument("--ppo", type=json_object, default=None,
                    help='PPOConfig overrides as JSON, e.g. \'{"num_envs": 256, "unroll_length": 8}\'')
     p.add_argument("--out", default=None)
     a = p.parse_args()
     cfg = from_flag(p, PPOConfig, {**(a.ppo or {}), "total_steps": a.steps})
+    if a.brax_evals < 0:
+        p.error(f"--brax-evals must be at least 0, got {a.brax_evals}")
     task, phys, morph = TaskConfig(), PhysicsConfig(), MorphologyConfig()
     gs = benchmarks.random_genome_list(jax.random.PRNGKey(a.seed), a.population)
 
@@ -45,7 +53,8 @@ if __name__ == "__main__":
     brax_walls = []
     for i in range(a.brax_runs):
         env = pursuit.for_genome(a.env, gs[i], task, phys, morph)
-        _, wall, _ = baseline.train(env, cfg, a.seed)
+        _, wall, _ = baseline.train(env, cfg, a.seed, num_evals=max(a.brax_evals, 1),
+                                    run_evals=a.brax_evals > 0)
         brax_walls.append(wall)
         print(f"brax ppo.train body {i}: {wall:.1f} s")
     per_body = sum(brax_walls) / len(brax_walls) if brax_walls else None

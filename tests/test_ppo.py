@@ -369,13 +369,16 @@ def test_sharded_cli_training_matches_unsharded(sharded_run):
 
 def test_brax_baseline_runs_with_the_same_hyper_parameters():
     # brax's own ppo.train (the benchmark baseline) on one of our bodies, with
-    # the jax >= 0.10 shim; it collects exactly our steps per update.
+    # the jax >= 0.10 shim; it collects exactly our steps per update. As the
+    # benchmarks run it: without brax's evaluation passes, which our trainer
+    # has no counterpart of (and whose compilation would double this test's).
     from spacemod_mjx import baseline
     kw = baseline.brax_kwargs(CFG, TaskConfig().episode_steps)
     assert kw["batch_size"] * kw["num_minibatches"] * kw["unroll_length"] == CFG.steps_per_update
     env = pursuit.for_genome("feenv", J.load(GENOMES / NAMES[0]))
-    act, wall, curve = baseline.train(env, CFG, SEED, num_evals=2)
+    act, wall, curve = baseline.train(env, CFG, SEED, num_evals=2, run_evals=False)
     assert curve[-1][0] >= CFG.num_updates * CFG.steps_per_update and wall > 0
-    assert np.isfinite(curve[-1][1]["eval/episode_reward"])
+    losses = {k: v for k, v in curve[-1][1].items() if k.endswith("loss")}
+    assert "training/policy_loss" in losses and np.isfinite(list(losses.values())).all(), curve[-1][1]
     assert np.isfinite(np.asarray(act(jnp.zeros(pursuit.OBS_SIZE)))).all()
     assert not hasattr(jax, "device_put_replicated") or jax.__version_info__ < (0, 10)
