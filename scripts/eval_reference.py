@@ -14,7 +14,7 @@ import time
 from pathlib import Path
 
 from spacemod_mjx import genome_json, reference
-from spacemod_mjx.config import PhysicsConfig
+from spacemod_mjx.config import DYNAMICS, PhysicsConfig
 from spacemod_mjx.envs import pursuit
 from spacemod_mjx.io import atomic_write_text
 
@@ -28,7 +28,7 @@ if __name__ == "__main__":
     p.add_argument("--guidance", nargs="+", default=list(reference.GUIDANCE), choices=reference.GUIDANCE)
     p.add_argument("--genomes", nargs="+", type=Path, default=list(BODIES), help="bodies, named by file stem")
     p.add_argument("--envs", nargs="+", default=["feenv", "meenv"], choices=list(pursuit.ENVS))
-    p.add_argument("--dynamics", nargs="+", default=["rigid", "paper"], choices=["rigid", "paper"])
+    p.add_argument("--dynamics", nargs="+", default=list(DYNAMICS), choices=DYNAMICS)
     p.add_argument("--out", type=Path, default=None)
     a = p.parse_args()
     try:

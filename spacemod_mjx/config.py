@@ -82,6 +82,10 @@ class OperatorConfig:
             raise ValueError(f"max_attempts must be a positive integer, got {self.max_attempts!r}")
 
 
+DYNAMICS = ("rigid", "paper")
+"""The values of PhysicsConfig.dynamics."""
+
+
 @dataclasses.dataclass(frozen=True)
 class PhysicsConfig:
     """Orbital and rigid-body simulation (paper Table 1 and our stated choices)."""
@@ -204,8 +208,8 @@ class PhysicsConfig:
     """Off removes the Earth's differential gravity (for checking thrust alone)."""
 
     def __post_init__(self):
-        if self.dynamics not in ("rigid", "paper"):
-            raise ValueError(f"dynamics must be 'rigid' or 'paper', got {self.dynamics!r}")
+        if self.dynamics not in DYNAMICS:
+            raise ValueError(f"dynamics must be {' or '.join(map(repr, DYNAMICS))}, got {self.dynamics!r}")
         if self.wheel_law_step not in ("substep", "rotation"):
             raise ValueError(f"wheel_law_step must be 'substep' or 'rotation', got {self.wheel_law_step!r}")
         if self.guidance_frame not in ("lvlh", "inertial"):
