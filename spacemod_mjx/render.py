@@ -71,8 +71,9 @@ def track(env, control, key) -> Track:
                s2.metrics["fuel_used"], s2.metrics["success"], s2.done)
         return s2, row
 
-    s0 = env.reset(key)
-    _, rows = jax.jit(lambda s: jax.lax.scan(one, s, None, length=env.task.episode_steps))(s0)
+    # The reset inside the program: run eagerly, its MJX pass compiled op by
+    # op, hundreds of small programs (about 20 s of a report on a 2-core CPU).
+    _, rows = jax.jit(lambda k: jax.lax.scan(one, env.reset(k), None, length=env.task.episode_steps))(key)
     q, rel, p, e, u, t, dist, fuel, success, done = (np.asarray(x) for x in rows)
     end = int(np.argmax(done > 0)) + 1 if (done > 0).any() else len(done)
     return Track(q=q[:end], rel=rel[:end], pursuer=p[:end], evader=e[:end], throttle=u[:end], time=t[:end],
