@@ -72,7 +72,8 @@ def track(env, control, key) -> Track:
         return s2, row
 
     # The reset inside the program: run eagerly, its MJX pass compiled op by
-    # op, hundreds of small programs (about 20 s of a report on a 2-core CPU).
+    # op, hundreds of small programs (a report of the test run took 37 s
+    # that way, 17 s this way, on a 2-core CPU under a profiler).
     _, rows = jax.jit(lambda k: jax.lax.scan(one, env.reset(k), None, length=env.task.episode_steps))(key)
     q, rel, p, e, u, t, dist, fuel, success, done = (np.asarray(x) for x in rows)
     end = int(np.argmax(done > 0)) + 1 if (done > 0).any() else len(done)

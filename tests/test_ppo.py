@@ -371,7 +371,8 @@ def test_brax_baseline_runs_with_the_same_hyper_parameters():
     # brax's own ppo.train (the benchmark baseline) on one of our bodies, with
     # the jax >= 0.10 shim; it collects exactly our steps per update. As the
     # benchmarks run it: without brax's evaluation passes, which our trainer
-    # has no counterpart of (and whose compilation would double this test's).
+    # has no counterpart of (their program compiled twice, 16 and 18 s, in a
+    # CPU run of this body without the compile cache).
     from spacemod_mjx import baseline
     kw = baseline.brax_kwargs(CFG, TaskConfig().episode_steps)
     assert kw["batch_size"] * kw["num_minibatches"] * kw["unroll_length"] == CFG.steps_per_update
