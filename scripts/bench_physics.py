@@ -8,26 +8,9 @@ what one part of the step costs.
 """
 
 import argparse
-import dataclasses
 import json
 
-from spacemod_mjx.benchmarks import env_throughput
-from spacemod_mjx.config import PhysicsConfig
-
-
-def physics_config(settings: list[str]) -> PhysicsConfig:
-    default = PhysicsConfig()
-    changes = {}
-    for item in settings:
-        name, sep, value = item.partition("=")
-        if not sep or not hasattr(default, name):
-            raise SystemExit(f"--set {item!r}: expected FIELD=VALUE with a field of PhysicsConfig")
-        kind = float if getattr(default, name) is None else type(getattr(default, name))
-        if value.lower() == "none":
-            changes[name] = None        # an optional field (coast_rotation_dt)
-        else:
-            changes[name] = value.lower() in ("1", "true", "yes") if kind is bool else kind(value)
-    return dataclasses.replace(default, **changes)
+from spacemod_mjx.benchmarks import env_throughput, physics_config
 
 
 if __name__ == "__main__":

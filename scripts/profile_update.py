@@ -2,6 +2,7 @@
 
     python scripts/profile_update.py --population 16 --envs 256 --out results/profile_update.json
     python scripts/profile_update.py --population 192 --env both --parts chunk   # a sweep group's program
+    python scripts/profile_update.py --parts chunk --set substep_unroll=5
 
 An update is a rollout (``unroll_length`` control steps of every env, with
 the policy's inference) followed by learning from it (the observation
@@ -22,7 +23,7 @@ import jax
 import numpy as np
 
 from spacemod_mjx import benchmarks, ppo
-from spacemod_mjx.config import MorphologyConfig, PhysicsConfig, PPOConfig, TaskConfig
+from spacemod_mjx.config import MorphologyConfig, PPOConfig, TaskConfig
 from spacemod_mjx.io import atomic_write_text
 
 
@@ -51,10 +52,12 @@ if __name__ == "__main__":
                    choices=["rollout", "learn", "update", "chunk"],
                    help="what to time (each compiles a program of its own; learn needs rollout's data)")
     p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--set", action="append", default=[], metavar="FIELD=VALUE",
+                   help="change a field of PhysicsConfig (repeatable), as in bench_physics.py")
     p.add_argument("--out", default=None)
     a = p.parse_args()
     cfg = PPOConfig(num_envs=a.envs)
-    task, phys, morph = TaskConfig(), PhysicsConfig(), MorphologyConfig()
+    task, phys, morph = TaskConfig(), benchmarks.physics_config(a.set), MorphologyConfig()
     genomes = benchmarks.random_genome_list(jax.random.PRNGKey(a.seed), a.population)
     envs = [("feenv", "meenv")[i % 2] for i in range(a.population)] if a.env == "both" else a.env
     env, models, in_axes, bodies = ppo.population_setup(genomes, envs, task, phys, morph)
@@ -89,7 +92,8 @@ if __name__ == "__main__":
         "parts": a.parts,
         "ppo": dataclasses.asdict(cfg), "physics": dataclasses.asdict(phys),
         "command": f"python scripts/profile_update.py --population {a.population} --envs {a.envs} "
-                   f"--env {a.env} --repeats {a.repeats} --parts {' '.join(a.parts)}",
+                   f"--env {a.env} --repeats {a.repeats} --parts {' '.join(a.parts)}"
+                   + "".join(f" --set {item}" for item in a.set),
     }
     whole = rows.get("chunk", rows.get("update"))
     if whole:

@@ -17,6 +17,29 @@ from spacemod_mjx import evolve, loops, mjcf, operators, physics, rollout, scena
 from spacemod_mjx.config import GenomeConfig, MorphologyConfig, PhysicsConfig, PPOConfig, TaskConfig
 
 
+def physics_config(settings: list[str]) -> PhysicsConfig:
+    """The default PhysicsConfig with the scripts' ``--set FIELD=VALUE`` changes
+    (repeatable), to see what one part of the step costs."""
+    default = PhysicsConfig()
+    changes = {}
+    for item in settings:
+        name, sep, value = item.partition("=")
+        if not sep or not hasattr(default, name):
+            raise SystemExit(f"--set {item!r}: expected FIELD=VALUE with a field of PhysicsConfig")
+        kind = float if getattr(default, name) is None else type(getattr(default, name))
+        try:
+            if value.lower() == "none":
+                changes[name] = None        # an optional field (coast_rotation_dt)
+            else:
+                changes[name] = value.lower() in ("1", "true", "yes") if kind is bool else kind(value)
+        except ValueError:
+            raise SystemExit(f"--set {item!r}: {value!r} is not a valid {kind.__name__} for {name}") from None
+    try:
+        return dataclasses.replace(default, **changes)
+    except ValueError as e:
+        raise SystemExit(f"--set: {e}") from None
+
+
 def random_bodies(key, population: int, cfg: GenomeConfig = GenomeConfig(), lo: int = 4):
     """P random valid genomes with 4..max_modules modules (stacked pytree)."""
     k_n, k_g = jax.random.split(key)

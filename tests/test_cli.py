@@ -10,7 +10,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from spacemod_mjx import genome_json
+from spacemod_mjx import benchmarks, genome_json
 from spacemod_mjx.cli import main
 
 from conftest import GENOMES
@@ -89,6 +89,15 @@ def test_script_config_overrides_fail_in_one_line(tmp_path):
     assert r.returncode == 2 and "Traceback" not in r.stderr
     assert r.stderr.strip().splitlines()[-1] == (
         f"eval_reference.py: error: {bad}: {genome_json.FORMAT}: 'modules' must be a non-empty list")
+
+
+def test_benchmark_scripts_physics_settings():
+    phys = benchmarks.physics_config(["substep_unroll=5", "coast_rotation_dt=none", "rotation_dt=0.5"])
+    assert (phys.substep_unroll, phys.coast_rotation_dt, phys.rotation_dt) == (5, None, 0.5)
+    for item, says in (("bogus=1", "a field of PhysicsConfig"), ("rotation_dt", "FIELD=VALUE"),
+                       ("substep_unroll=five", "not a valid int for substep_unroll"), ("rotation_dt=-1", "--set: ")):
+        with pytest.raises(SystemExit, match=says):
+            benchmarks.physics_config([item])
 
 
 def test_console_script_exit_codes_and_no_traceback(tmp_path):
