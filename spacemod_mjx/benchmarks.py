@@ -6,6 +6,7 @@ from __future__ import annotations
 
 import collections
 import dataclasses
+import json
 import re
 import time
 
@@ -13,30 +14,27 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from spacemod_mjx import evolve, loops, mjcf, operators, physics, rollout, scenario
+from spacemod_mjx import config, evolve, loops, mjcf, operators, physics, rollout, scenario
 from spacemod_mjx.config import GenomeConfig, MorphologyConfig, PhysicsConfig, PPOConfig, TaskConfig
 
 
 def physics_config(settings: list[str]) -> PhysicsConfig:
     """The default PhysicsConfig with the scripts' ``--set FIELD=VALUE`` changes
-    (repeatable), to see what one part of the step costs."""
-    default = PhysicsConfig()
+    (repeatable), to see what one part of the step costs. VALUE is read as
+    JSON (``5``, ``0.5``, ``true``, ``null``; ``none`` is taken for ``null``)
+    and checked by the same conversion as the scripts' ``--physics '{...}'``."""
     changes = {}
     for item in settings:
         name, sep, value = item.partition("=")
-        if not sep or not hasattr(default, name):
-            raise SystemExit(f"--set {item!r}: expected FIELD=VALUE with a field of PhysicsConfig")
-        kind = float if getattr(default, name) is None else type(getattr(default, name))
+        if not sep:
+            raise SystemExit(f"--set {item!r}: expected FIELD=VALUE")
         try:
-            if value.lower() == "none":
-                changes[name] = None        # an optional field (coast_rotation_dt)
-            else:
-                changes[name] = value.lower() in ("1", "true", "yes") if kind is bool else kind(value)
-        except ValueError:
-            raise SystemExit(f"--set {item!r}: {value!r} is not a valid {kind.__name__} for {name}") from None
+            changes[name] = None if value.lower() == "none" else json.loads(value)
+        except json.JSONDecodeError:
+            changes[name] = value       # a word: the config's check names the field
     try:
-        return dataclasses.replace(default, **changes)
-    except ValueError as e:
+        return config.from_dict(PhysicsConfig, changes)
+    except (TypeError, ValueError) as e:
         raise SystemExit(f"--set: {e}") from None
 
 

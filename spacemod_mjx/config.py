@@ -610,6 +610,8 @@ def from_dict(cls, values: dict, strict: bool = True):
             v = tuple(v)
         if number(default) and not (v is None or number(v)):
             raise ValueError(f"{cls.__name__}.{name} must be a number, got {v!r}")
+        if isinstance(default, bool) and not isinstance(v, bool):
+            raise ValueError(f"{cls.__name__}.{name} must be true or false, got {v!r}")
         kwargs[name] = v
     return cls(**kwargs)
 

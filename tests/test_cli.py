@@ -92,10 +92,12 @@ def test_script_config_overrides_fail_in_one_line(tmp_path):
 
 
 def test_benchmark_scripts_physics_settings():
-    phys = benchmarks.physics_config(["substep_unroll=5", "coast_rotation_dt=none", "rotation_dt=0.5"])
-    assert (phys.substep_unroll, phys.coast_rotation_dt, phys.rotation_dt) == (5, None, 0.5)
-    for item, says in (("bogus=1", "a field of PhysicsConfig"), ("rotation_dt", "FIELD=VALUE"),
-                       ("substep_unroll=five", "not a valid int for substep_unroll"), ("rotation_dt=-1", "--set: ")):
+    phys = benchmarks.physics_config(["substep_unroll=5", "coast_rotation_dt=none", "rotation_dt=0.5",
+                                      "gravity=false"])
+    assert (phys.substep_unroll, phys.coast_rotation_dt, phys.rotation_dt, phys.gravity) == (5, None, 0.5, False)
+    for item, says in (("bogus=1", "has no option 'bogus'"), ("rotation_dt", "FIELD=VALUE"),
+                       ("substep_unroll=five", "substep_unroll must be a number, got 'five'"),
+                       ("gravity=garbage", "gravity must be true or false"), ("rotation_dt=-1", "--set: ")):
         with pytest.raises(SystemExit, match=says):
             benchmarks.physics_config([item])
 
