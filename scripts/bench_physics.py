@@ -4,7 +4,8 @@
     python scripts/bench_physics.py --population 4 --envs 64 --steps 20 --set burn_substeps=5
 
 ``--set FIELD=VALUE`` (repeatable) changes a field of PhysicsConfig, to see
-what one part of the step costs.
+what one part of the step costs. VALUE is JSON (``5``, ``0.5``, ``false``,
+``null``), checked like the ``--physics '{...}'`` of the other scripts.
 """
 
 import argparse
