@@ -1,13 +1,20 @@
 """How a trained policy's evaluation episodes unfold, step by step: when the
-fuel goes, how near the predicted miss comes, and how the captured episodes
-differ from the others.
+fuel goes, how near the predicted miss comes, what the return is made of, and
+how the captured episodes differ from the others.
 
     python scripts/episode_anatomy.py runs/six_meenv/member_0 --episodes 256 --seed 1000
+    python scripts/episode_anatomy.py assets/genomes/paper_fig1.json --env meenv --episodes 256
 
 The episodes are those of ``policy_io.evaluate`` with the same seed, so with
 ``--seed`` = the training seed + 1000 they are the ones in train_ppo.py's
-eval.json. Prints one block per group (captured, not captured); ``--json``
-writes the same figures to a file.
+eval.json. A genome file instead of a checkpoint flies the hand-made coast
+law (``reference.py``) on the default task. Prints one block per group
+(captured, not captured); ``--json`` writes the same figures to a file.
+
+The return's terms add up to the mean return: the success bonus and the
+boundary penalty, the thrust cost, and the shaping (the rest). The shaping
+telescopes to w_distance times the predicted miss at the start minus that at
+the end, so a failed episode's end miss weighs on its return.
 """
 
 import argparse
@@ -18,7 +25,8 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from spacemod_mjx import policy_io
+from spacemod_mjx import genome_json, policy_io, reference
+from spacemod_mjx.config import TaskConfig, from_flag, json_object
 from spacemod_mjx.envs import pursuit
 from spacemod_mjx.io import atomic_write_text
 
@@ -26,26 +34,32 @@ SMALL_DEMAND = 0.25
 """A step whose largest axis demand is under this fraction of full thrust is a small correction."""
 
 
-def records(env, act, episodes: int, seed: int) -> dict:
-    """Per-step records [episodes, T] of fresh episodes of ``env`` under ``act``:
-    alive (the step belongs to the episode), success, fuel used kg, the
-    predicted miss m and its time to go s before the step, the separation m
-    after it (MEEnv's evader has spent its fuel 300 s in), and the largest
-    axis demand of the step's action."""
+def records(env, control, episodes: int, seed: int) -> dict:
+    """Per-step records [episodes, T] of fresh episodes of ``env`` under
+    ``control(state) -> action [3]``: alive (the step belongs to the
+    episode), success, fuel used kg, the predicted miss m and its time to go
+    s before the step, the predicted miss after it, the separation m after it
+    (MEEnv's evader has spent its fuel 300 s in), the largest axis demand of
+    the step's action, and the step's reward with two of its terms (success
+    bonus minus boundary penalty, and the thrust cost)."""
     task = env.task
+    miss = lambda obs: jnp.linalg.norm(obs[pursuit.MISS]) * task.start_distance
 
     def episode(key):
         s = env.reset(key)
 
         def one(c, _):
             s, done = c
-            a = act(s.obs)
+            a = control(s)
             s2 = env.step(s, a)
+            impulse = s2.pipeline_state.impulse - s.pipeline_state.impulse
             return (s2, jnp.maximum(done, s2.done)), {
                 "alive": 1.0 - done, "success": s2.metrics["success"], "fuel": s2.metrics["fuel_used"],
-                "miss": jnp.linalg.norm(s.obs[pursuit.MISS]) * task.start_distance,
+                "miss": miss(s.obs), "miss_after": miss(s2.obs),
                 "time_to_go": s.obs[27] * task.shaping_horizon, "distance": s2.metrics["distance"],
-                "demand": jnp.max(jnp.abs(env.demand(a)))}
+                "demand": jnp.max(jnp.abs(env.demand(a))), "reward": s2.reward,
+                "bonus": task.success_reward * s2.metrics["success"] - task.boundary_penalty * s2.metrics["out_of_bounds"],
+                "thrust_cost": task.w_thrust * impulse / env.phys.burn_time}
         _, r = jax.lax.scan(one, (s, jnp.zeros(())), None, length=task.episode_steps)
         return r
 
@@ -59,7 +73,11 @@ def anatomy(r: dict, d_work: float) -> dict:
     captured = (r["success"] * alive).max(1) > 0
     fuel = np.maximum.accumulate(np.where(alive, r["fuel"], 0.0), axis=1)      # stays at its last value
     spent = np.diff(fuel, axis=1, prepend=0.0)
-    out = {"episodes": int(alive.shape[0]), "success_rate": float(captured.mean())}
+    terms = {k: (np.where(alive, r[k], 0.0)).sum(1) for k in ("reward", "bonus", "thrust_cost")}
+    last = alive.sum(1) - 1                                      # every episode has its first step
+    end_miss = r["miss_after"][np.arange(alive.shape[0]), last]
+    out = {"episodes": int(alive.shape[0]), "success_rate": float(captured.mean()),
+           "mean_return": float(terms["reward"].mean())}
     for name, group in (("captured", captured), ("not_captured", ~captured)):
         if not group.any():
             out[name] = None
@@ -84,28 +102,46 @@ def anatomy(r: dict, d_work: float) -> dict:
             "fuel_kg_then": med(fuel[group][rows, first[rows]]),
             "time_to_go_then_s": med(r["time_to_go"][group][rows, first[rows]]),
             "separation_at_300_s_m": med(r["distance"][group][:, 2]),
+            "predicted_miss_at_start_m": med(r["miss"][group][:, 0]),
+            "predicted_miss_at_end_m": med(end_miss[group]),
+            "mean_return": float(terms["reward"][group].mean()),
+            "mean_return_success_and_boundary": float(terms["bonus"][group].mean()),
+            "mean_return_thrust": float(-terms["thrust_cost"][group].mean()),
+            "mean_return_shaping": float((terms["reward"] - terms["bonus"] + terms["thrust_cost"])[group].mean()),
         }
     return out
 
 
 if __name__ == "__main__":
     p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    p.add_argument("policy", type=Path, help="a checkpoint (DIR/member_<i>) written by train_ppo.py or spacemod train")
+    p.add_argument("policy", type=Path, help="a checkpoint (DIR/member_<i>) written by train_ppo.py or spacemod "
+                   "train, or a genome JSON file to fly with the coast law")
+    p.add_argument("--env", default="meenv", choices=list(pursuit.ENVS), help="for a genome file")
+    p.add_argument("--task", type=json_object, default={}, help="for a genome file: TaskConfig overrides as JSON")
     p.add_argument("--episodes", type=int, default=256)
     p.add_argument("--seed", type=int, default=1000, help="evaluation key (train_ppo.py uses its seed + 1000)")
     p.add_argument("--json", type=Path, default=None, help="also write the figures here")
     a = p.parse_args()
+    law = a.policy.suffix == ".json"
     try:
-        g, conf, act = policy_io.load_policy(a.policy)
-    except policy_io.PolicyError as e:
+        if law:
+            env = pursuit.for_genome(a.env, genome_json.load(a.policy), from_flag(p, TaskConfig, a.task))
+            control = lambda s: env.action_for(reference.action(env, s.pipeline_state))
+        else:
+            g, conf, act = policy_io.load_policy(a.policy)
+            env = pursuit.for_genome(conf["env"], g, conf["task"], conf["physics"], conf["morphology"])
+            control = lambda s: act(s.obs)
+    except (policy_io.PolicyError, genome_json.GenomeError) as e:
         p.error(str(e))
-    env = pursuit.for_genome(conf["env"], g, conf["task"], conf["physics"], conf["morphology"])
-    result = anatomy(records(env, act, a.episodes, a.seed), env.task.d_work)
-    print(f"{a.policy}: {result['episodes']} episodes, success {result['success_rate']:.3f}")
+    result = anatomy(records(env, control, a.episodes, a.seed), env.task.d_work)
+    print(f"{a.policy}{' (coast law, ' + a.env + ')' if law else ''}: {result['episodes']} episodes, "
+          f"success {result['success_rate']:.3f}, mean return {result['mean_return']:.1f}")
     for name in ("captured", "not_captured"):
         print(f"  {name.replace('_', ' ')}:")
         for k, v in (result[name] or {}).items():
             print(f"    {k:40s} {v if isinstance(v, int) or v is None else round(v, 3)}")
     if a.json:
-        atomic_write_text(a.json, json.dumps({"command": f"python scripts/episode_anatomy.py {a.policy} "
-                                              f"--episodes {a.episodes} --seed {a.seed}", **result}, indent=1))
+        task = f" --task '{json.dumps(a.task)}'" if law and a.task else ""
+        command = (f"python scripts/episode_anatomy.py {a.policy}{' --env ' + a.env if law else ''}{task} "
+                   f"--episodes {a.episodes} --seed {a.seed}")
+        atomic_write_text(a.json, json.dumps({"command": command, **result}, indent=1))

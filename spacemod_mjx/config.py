@@ -267,10 +267,13 @@ class TaskConfig:
     "predicted_miss": the closest approach over the next shaping_horizon s if
     neither body thrusted from now on, under the full differential gravity
     (orbit.coast_closest_point; the linear Clohessy-Wiltshire prediction errs
-    by kilometres on 50 km intercepts). Both are potential-based shaping
-    (the sum over an episode telescopes to the start value minus the end
-    value), so neither changes which policy is
-    best; they differ in when a burn is paid for. With the separation, a burn
+    by kilometres on 50 km intercepts). Both telescope: over an episode
+    they sum to w_distance times the start value minus the end value. The
+    start is the task's, so what a policy changes is the end value: besides
+    guiding each step, the shaping charges w_distance per metre of where a
+    failed episode ends, which can outweigh the success bonus (a coast-law
+    failure on paper_fig1 ends some 200 km off, -390; docs/learning.md).
+    The two differ in when a burn is paid for. With the separation, a burn
     that puts the pursuer on a collision course an hour ahead earns almost
     nothing in the step it is made, while the free relative orbit swings the
     separation by kilometres per step either way; the predicted miss pays for

@@ -89,6 +89,39 @@ def test_script_config_overrides_fail_in_one_line(tmp_path):
     assert r.returncode == 2 and "Traceback" not in r.stderr
     assert r.stderr.strip().splitlines()[-1] == (
         f"eval_reference.py: error: {bad}: {genome_json.FORMAT}: 'modules' must be a non-empty list")
+    r = subprocess.run([sys.executable, "scripts/episode_anatomy.py", str(bad)],
+                       capture_output=True, text=True, cwd=Path(__file__).parents[1])
+    assert r.returncode == 2 and "Traceback" not in r.stderr
+    assert r.stderr.strip().splitlines()[-1] == (
+        f"episode_anatomy.py: error: {bad}: {genome_json.FORMAT}: 'modules' must be a non-empty list")
+
+
+def test_episode_anatomy_splits_the_return_into_its_terms():
+    """The per-group return terms of scripts/episode_anatomy.py add up to the
+    return over each episode's own steps, and the end miss is read after its
+    last step: two episodes of 4 steps, one captured in its second step."""
+    import importlib.util
+
+    path = Path(__file__).resolve().parents[1] / "scripts" / "episode_anatomy.py"
+    spec = importlib.util.spec_from_file_location("episode_anatomy", path)
+    anatomy = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(anatomy)
+    rows = lambda a, b: np.array([a, b], np.float64)
+    r = {"alive": rows([1, 1, 0, 0], [1, 1, 1, 1]), "success": rows([0, 1, 0, 0], [0, 0, 0, 0]),
+         "reward": rows([1, 110, 99, 99], [-1, -2, -3, -4]), "bonus": rows([0, 100, 50, 50], [0, 0, 0, 0]),
+         "thrust_cost": rows([0.5, 0.25, 9, 9], [1, 1, 1, 1]),
+         "miss": rows([3e4, 2e4, 7, 7], [4e4, 5e4, 6e4, 7e4]), "miss_after": rows([2e4, 300, 7, 7], [5e4, 6e4, 7e4, 1.5e5]),
+         "fuel": rows([0.1, 0.2, 0, 0], [0.1, 0.2, 0.3, 0.4]), "time_to_go": rows([3e3] * 4, [3e3] * 4),
+         "distance": rows([5e4] * 4, [5e4] * 4), "demand": rows([1] * 4, [1] * 4)}
+    out = anatomy.anatomy(r, d_work=1_000.0)
+    assert out["success_rate"] == 0.5 and out["mean_return"] == pytest.approx((111 - 10) / 2)
+    won, lost = out["captured"], out["not_captured"]
+    assert (won["mean_return"], won["mean_return_success_and_boundary"], won["mean_return_thrust"]) == \
+        pytest.approx((111, 100, -0.75))
+    assert won["mean_return_shaping"] == pytest.approx(11.75)
+    assert (won["predicted_miss_at_start_m"], won["predicted_miss_at_end_m"]) == (3e4, 300)
+    assert (lost["mean_return"], lost["mean_return_thrust"], lost["mean_return_shaping"]) == pytest.approx((-10, -4, -6))
+    assert lost["predicted_miss_at_end_m"] == 1.5e5
 
 
 def test_benchmark_scripts_physics_settings():
