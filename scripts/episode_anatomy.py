@@ -116,13 +116,16 @@ if __name__ == "__main__":
     p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("policy", type=Path, help="a checkpoint (DIR/member_<i>) written by train_ppo.py or spacemod "
                    "train, or a genome JSON file to fly with the coast law")
-    p.add_argument("--env", default="meenv", choices=list(pursuit.ENVS), help="for a genome file")
+    p.add_argument("--env", default=None, choices=list(pursuit.ENVS), help="for a genome file (default meenv)")
     p.add_argument("--task", type=json_object, default={}, help="for a genome file: TaskConfig overrides as JSON")
     p.add_argument("--episodes", type=int, default=256)
     p.add_argument("--seed", type=int, default=1000, help="evaluation key (train_ppo.py uses its seed + 1000)")
     p.add_argument("--json", type=Path, default=None, help="also write the figures here")
     a = p.parse_args()
     law = a.policy.suffix == ".json"
+    if not law and (a.env or a.task):
+        p.error("--env and --task are for a genome file; a checkpoint flies with the env and task it was trained on")
+    a.env = a.env or "meenv"
     try:
         if law:
             env = pursuit.for_genome(a.env, genome_json.load(a.policy), from_flag(p, TaskConfig, a.task))

@@ -94,6 +94,10 @@ def test_script_config_overrides_fail_in_one_line(tmp_path):
     assert r.returncode == 2 and "Traceback" not in r.stderr
     assert r.stderr.strip().splitlines()[-1] == (
         f"episode_anatomy.py: error: {bad}: {genome_json.FORMAT}: 'modules' must be a non-empty list")
+    r = subprocess.run([sys.executable, "scripts/episode_anatomy.py", str(tmp_path), "--env", "feenv"],
+                       capture_output=True, text=True, cwd=Path(__file__).parents[1])
+    assert r.returncode == 2 and r.stderr.strip().splitlines()[-1].endswith(
+        "--env and --task are for a genome file; a checkpoint flies with the env and task it was trained on")
 
 
 def test_episode_anatomy_splits_the_return_into_its_terms():
