@@ -279,6 +279,27 @@ class TaskConfig:
     separation by kilometres per step either way; the predicted miss pays for
     the burn at once. See docs/task.md for the measured effect."""
 
+    shaping_zero_at_end: bool = False
+    """False: the last step pays w_distance (m_before - m_after) like any
+    other, so the shaping sums to w_distance (start value - end value) and
+    charges a failed episode for where it ends. True: the distance counts as
+    0 after the last step (success, bounds, empty tank or time limit), the
+    potential-based form (Ng et al. 1999): every episode's shaping then sums
+    to w_distance times its start value, the same for any policy, and the
+    return ranks episodes by capture, bounds and fuel alone. The time limit
+    is a truncation to the learner (it bootstraps), so there the refund only
+    changes the reported return."""
+
+    shaping_discount: float = 1.0
+    """gamma in Delta d = m_before - gamma m_after. 1: the plain difference.
+    The learner maximises a return discounted by its own factor (PPO's
+    discounting, 0.99); only with the same gamma does the shaping sum, over
+    every stretch of an episode, to a difference of end values and so leave
+    the best policy unchanged. With gamma = 1 under a 0.99 learner each step
+    also carries -(1 - 0.99) w_distance m_after, a charge for being far that
+    grows with the miss (about -4 a step at 200 km). Below 1 the undiscounted
+    return gains w_distance (1 - gamma) times the summed distances."""
+
     shaping_horizon: float = 6_000.0
     """s, a little more than one orbit: every free relative orbit passes its
     closest point within it."""
@@ -375,6 +396,8 @@ class TaskConfig:
             raise ValueError(f"action_exponent must be in [1, 5], got {self.action_exponent!r}")
         if not 0 <= self.action_deadband < 1:
             raise ValueError(f"action_deadband must be in [0, 1), got {self.action_deadband!r}")
+        if not 0 < self.shaping_discount <= 1:
+            raise ValueError(f"shaping_discount must be in (0, 1], got {self.shaping_discount!r}")
         if not self.shaping_scale >= 0:
             raise ValueError(f"shaping_scale must be non-negative, got {self.shaping_scale!r}")
         if self.plan not in (None, "off", "fixed", "cheapest", "coast"):

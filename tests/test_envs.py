@@ -180,6 +180,29 @@ def test_closing_distance_is_rewarded_and_opening_punished():
     assert float(burn.reward) == pytest.approx(TASK.w_distance * d_burn - TASK.w_thrust * thrust, abs=1e-3)
 
 
+def test_potential_based_shaping_discounts_and_ends_at_zero():
+    # Delta d = m_before - gamma m_after, with m_after = 0 once the episode
+    # ends: a two-step episode's shaping sums to w (m_0 + (1 - gamma) m_1).
+    task = dataclasses.replace(TASK, shaping="distance", shaping_zero_at_end=True,
+                               shaping_discount=0.99, episode_steps=2)
+    of = ("feenv", PhysicsConfig(), task)
+    reset, step = jitted(*of)
+    s = reset(jax.random.PRNGKey(3))
+    along = np.asarray(s.pipeline_state.ref.e2)
+    first = step(place(s, tuple(along * 20_000.0), tuple(-along * 10.0), of=of), jnp.zeros(3))
+    d1 = float(first.metrics["distance"])
+    assert float(first.done) == 0.0 and d1 < 19_500.0
+    assert float(first.reward) == pytest.approx(task.w_distance * (20_000.0 - 0.99 * d1), rel=1e-4)
+    last = step(first, jnp.zeros(3))
+    assert float(last.done) == 1.0 and float(last.info["truncation"]) == 1.0
+    assert float(last.reward) == pytest.approx(task.w_distance * d1, rel=1e-4)
+    captured = step(place(s, (600.0, 0.0, 0.0), (0.0, 0.0, 0.0), of=of), jnp.zeros(3))
+    assert float(captured.metrics["success"]) == 1.0
+    assert float(captured.reward) == pytest.approx(100.0 + task.w_distance * 600.0, abs=0.5)
+    with pytest.raises(ValueError, match="shaping_discount"):
+        dataclasses.replace(TASK, shaping_discount=0.0)
+
+
 def test_meenv_evader_thrusts_away_at_tmaxe():
     phys = dataclasses.replace(PhysicsConfig(), gravity=False)
     reset, step = jitted("meenv", phys)

@@ -207,8 +207,10 @@ class PursuitEnv(Env):
         spent = task.end_when_spent & empty & (d1 > d0) & ~success & ~out
         timeout = sim.steps >= task.episode_steps
         thrust = info.impulse / self.phys.burn_time          # |u_p|, mean thrust in the burn, N
+        if task.shaping_zero_at_end:
+            m1 = jnp.where(success | out | spent | timeout, 0.0, m1)
         reward = (task.success_reward * success - task.boundary_penalty * out
-                  + task.w_distance * (m0 - m1) - task.w_thrust * thrust)
+                  + task.w_distance * (m0 - task.shaping_discount * m1) - task.w_thrust * thrust)
         return {"reward": reward.astype(jnp.float32), "success": success, "out_of_bounds": out,
                 "spent": spent, "timeout": timeout}
 
