@@ -12,8 +12,9 @@
 # summary.json, comparison.md and the figures. PRESET=smoke runs the same
 # steps at the smoke scale, to check them in minutes on a CPU. FLAGS adds
 # options to a new group's `spacemod sweep` (a resumed group keeps its own),
-# for example FLAGS="--task.base-law coast --ppo.init-noise-std 0.03" trains
-# every body as a residual over the coast law (docs/learning.md).
+# for example FLAGS="--task.base-law coast --ppo.init-noise-std 0.03
+# --ppo.learning-rate 1e-4 --ppo.total-steps 100000" trains every body as a
+# residual over the coast law, on an eighth of the steps (docs/learning.md).
 #
 # Every step resumes: if the script is stopped (a time limit, a crash), run
 # it again and the group continues from its last finished generation.
