@@ -166,8 +166,7 @@ class PursuitEnv(Env):
         sim, info = physics.control_step(self.body, self.phys, self.fleeing, sim0, demand)
         closest = self.closest_point(sim)       # shared by the reward and the observation
         outcome = self.outcome(sim0, sim, info, closest, state.obs)
-        done = outcome["success"] | outcome["out_of_bounds"] | outcome["spent"] | outcome["timeout"]
-        truncation = outcome["timeout"] & ~(outcome["success"] | outcome["out_of_bounds"] | outcome["spent"])
+        done, truncation = outcome["done"], outcome["truncation"]
         f32 = lambda x: jnp.asarray(x, jnp.float32)
         # Keys a wrapper added (brax's training loop adds "reward") are kept.
         metrics = {**state.metrics, "distance": physics.separation(sim),
@@ -206,13 +205,15 @@ class PursuitEnv(Env):
         empty = self.tank_empty(sim)
         spent = task.end_when_spent & empty & (d1 > d0) & ~success & ~out
         timeout = sim.steps >= task.episode_steps
+        ended = success | out | spent                          # by the task, not by the time limit
+        done = ended | timeout
         thrust = info.impulse / self.phys.burn_time          # |u_p|, mean thrust in the burn, N
         if task.shaping_zero_at_end:
-            m1 = jnp.where(success | out | spent | timeout, 0.0, m1)
+            m1 = jnp.where(done, 0.0, m1)
         reward = (task.success_reward * success - task.boundary_penalty * out
                   + task.w_distance * (m0 - task.shaping_discount * m1) - task.w_thrust * thrust)
         return {"reward": reward.astype(jnp.float32), "success": success, "out_of_bounds": out,
-                "spent": spent, "timeout": timeout}
+                "spent": spent, "timeout": timeout, "done": done, "truncation": timeout & ~ended}
 
     def tank_empty(self, sim: physics.SimState):
         """Whether the pursuer's fuel is spent [] bool (to round-off: the
