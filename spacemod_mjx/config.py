@@ -293,11 +293,11 @@ class TaskConfig:
     shaping_discount: float = 1.0
     """gamma in Delta d = m_before - gamma m_after. 1: the plain difference.
     The learner maximises a return discounted by its own factor (PPO's
-    discounting, 0.99); only with the same gamma does the shaping sum, over
-    every stretch of an episode, to a difference of end values and so leave
-    the best policy unchanged. With gamma = 1 under a 0.99 learner each step
-    also carries -(1 - 0.99) w_distance m_after, a charge for being far that
-    grows with the miss (about -4 a step at 200 km). Below 1 the undiscounted
+    discounting, 0.98 by default); only with the same gamma does the shaping
+    sum, over every stretch of an episode, to a difference of end values and
+    so leave the best policy unchanged. With gamma = 1 under a 0.99 learner
+    each step also carries -(1 - 0.99) w_distance m_after, a charge for being
+    far that grows with the miss (about -4 a step at 200 km). Below 1 the undiscounted
     return gains w_distance (1 - gamma) times the summed distances."""
 
     shaping_horizon: float = 6_000.0
@@ -437,8 +437,12 @@ class PPOConfig:
     on MEEnv seed 0). The other
     values are ours (the paper does not state them):
 
-    - discounting 0.99: a capture takes 40-100 steps; 0.99^60 = 0.55 keeps the
-      +100 bonus visible from the start of an episode.
+    - discounting 0.98: a capture takes 40-100 steps, and 0.98^35 = 0.5
+      still shows the +100 bonus well before it. Against 0.99 it raised
+      MEEnv's capture on the six-thruster body from 74.9 to 84.8 % (means of
+      seeds 0-17; paired difference 10.0 +- 2.4 points) on less fuel, and
+      FEEnv's from 93.7 to 95.7 % (seeds 0-2; docs/learning.md, "The
+      discount"); 0.995 did worse.
     - gae_lambda 0.95, clipping_epsilon 0.2: the usual PPO values.
     - reward_scaling 0.01: returns of +-100 become +-1, a scale the 64-unit
       value network with learning rate 1e-3 fits without huge gradients.
@@ -457,7 +461,7 @@ class PPOConfig:
     """Minibatches per epoch; each holds num_envs / num_minibatches whole unrolls."""
     num_epochs: int = 10
     learning_rate: float = 1e-3
-    discounting: float = 0.99
+    discounting: float = 0.98
     gae_lambda: float = 0.95
     clipping_epsilon: float = 0.2
     entropy_cost: float = 1e-3
