@@ -129,12 +129,14 @@ class PhysicsConfig:
     longest step at which the wheel law sampled once per substep stays stable
     (see wheel_law_step)."""
 
-    substep_unroll: int = 1
+    substep_unroll: int = 5
     """Physics substeps per iteration of the compiled substep loop where the
     inner loops are unrolled (GPUs, see loops.py); the CPU always runs one.
     Only how the loop is compiled: the arithmetic and the results are the
-    same. Each iteration costs a fixed launch and trip-count check on a GPU,
-    so larger values trade compile time for a shorter control step."""
+    same. Each iteration costs a fixed launch and trip-count check on a GPU:
+    at 5 (4 + 9 iterations per control step instead of 20 + 45) a PPO update
+    of 16 bodies x 256 envs took 35.0 ms against 43.0 ms at 1 on one H100, in
+    one call, for about the same first compilation (BENCHMARKS.md)."""
 
     rotation_dt: float = 0.25
     """s, the longest step of the rotation integrator; each physics substep is

@@ -57,10 +57,8 @@ def test_unrolled_control_step_matches_rolled(monkeypatch):
     the step (unrolled, its small products written per component, ``vec``)
     is the CPU's to float32 round-off. One step, because the tumbling body
     turns round-off in its attitude (1e-6 rad) into millimetres within two.
-    At the default substep_unroll, the form a GPU runs: a larger one only
-    sets ``lax.scan``'s unroll of the substep loop, and at 5 this program
-    took twice as long to compile (73 against 40 s for this test on a 2-core
-    CPU)."""
+    At the default substep_unroll (5), the form a GPU runs; this program
+    compiles in about 73 s on a 2-core CPU, against 40 s at 1."""
     model, in_axes, body, _ = test_physics.bodies()
     phys = PhysicsConfig()
 
