@@ -69,6 +69,24 @@ def test_run_directory_contents(tmp_path):
     assert state.population.types.shape[0] == CFG.population
 
 
+def test_fitness_plot_is_throttled_but_always_final(tmp_path, monkeypatch):
+    """Within PLOT_EVERY_S the figure is drawn once, for the first generation,
+    and then again for the last one; the records and events go on every
+    generation."""
+    drawn = []
+    real = evolve.plot_fitness
+    monkeypatch.setattr(evolve, "plot_fitness", lambda out, history: (drawn.append(len(history)), real(out, history)))
+    monkeypatch.setattr(evolve, "PLOT_EVERY_S", 3600.0)
+    out = tmp_path / "run"
+    run(out)
+    assert drawn == [1, CFG.generations + 1]
+    assert len(tensorboard_scalars(out / "tensorboard")["fitness/best"]) == CFG.generations + 1
+    monkeypatch.setattr(evolve, "PLOT_EVERY_S", 0.0)
+    drawn.clear()
+    run(tmp_path / "every")
+    assert drawn == list(range(1, CFG.generations + 2))
+
+
 def test_same_seed_same_records(tmp_path):
     run(tmp_path / "a")
     run(tmp_path / "b")
