@@ -10,9 +10,9 @@ RUN/
   policies/<id>/       every trained policy (spacemod eval / simulate --policy read
                        them) and its learning curve (curve.json)
   plots/fitness.png    best and mean fitness per generation (paper Fig. 7),
-                       redrawn at most every PLOT_EVERY_S while the run goes
-                       on and always after its last generation; the other
-                       figures and report.html come from `spacemod report`
+                       redrawn at most every REDRAW_EVERY_S while the run
+                       goes on and always after its last generation; the
+                       other figures and report.html come from `spacemod report`
   tensorboard/         the same curves and per-generation child statistics as
                        TensorBoard events (``tensorboard --logdir RUN``)
 
@@ -47,12 +47,14 @@ from spacemod_mjx.io import atomic_write, atomic_write_text, claim_unused_dir, s
 RUN_FORMAT = "spacemod-run/6"  # /6: timings.jsonl holds the wall times, no longer the records
 READABLE_FORMATS = (RUN_FORMAT, "spacemod-run/5")
 
-PLOT_EVERY_S = 60.0
-"""Seconds between two drawings of plots/fitness.png while a run goes on.
-A drawing costs 0.1-0.5 s of host time, which a sweep pays once per run
-every generation: for the 12 runs of the paper's sweep with residual
-policies, seconds of a 13 s generation. The records, the checkpoint and the
-TensorBoard events are still written every generation."""
+REDRAW_EVERY_S = 60.0
+"""Seconds between two rebuilds of the derived outputs, plots/fitness.png
+and tensorboard/, while a run goes on (both are rebuilt from all the
+records). Together they cost 0.1-0.5 s of host time, more as the records
+grow, and a sweep pays that once per run every generation: for the 12 runs
+of the paper's sweep with residual policies, seconds of a 13 s generation.
+The records, the checkpoint and best/ are still written every generation,
+and the last generation always rebuilds both."""
 """Run formats whose results this version reads (spacemod report): /5 records only have one key more."""
 
 
@@ -548,16 +550,16 @@ def generations(cfg: EvolveConfig, out, resume: bool = False, log: Callable[[str
     if write:
         (out / "checkpoints").mkdir(exist_ok=True)
     policies = out / "policies" if write else None
-    plotted = -float("inf")
+    rebuilt = -float("inf")
 
     def commit(out, state, cfg, log, started, first):
-        nonlocal plotted
+        nonlocal rebuilt
         if not write:
             return
         now = time.perf_counter()
-        plot = state.generation >= cfg.generations or now - plotted >= PLOT_EVERY_S
-        plotted = now if plot else plotted
-        _commit(out, state, cfg, log, started, first, plot)
+        derived = state.generation >= cfg.generations or now - rebuilt >= REDRAW_EVERY_S
+        rebuilt = now if derived else rebuilt
+        _commit(out, state, cfg, log, started, first, derived)
     cache = _cache_from(state.records) if (state is not None and cfg.dedupe) else {}
     started = time.perf_counter()
     first = 0 if state is None else state.generation + 1   # the first generation this call runs (for the ETA)
@@ -618,18 +620,18 @@ def _log_individuals(log, generation: int, ids, scores, ev: Evaluation) -> None:
 
 
 def _commit(out: Path, state: State, cfg: EvolveConfig, log, started: float, first: int,
-            plot: bool = True) -> None:
+            derived: bool = True) -> None:
     """Records first, then the checkpoint: see the module docstring. ``first``:
     the first generation run since ``started`` (a resumed run starts late);
-    ``plot``: whether to redraw plots/fitness.png."""
+    ``derived``: whether to rebuild plots/fitness.png and tensorboard/."""
     _write_records(out, state.records)
     atomic_write_text(out / "timings.jsonl", "".join(json.dumps(t, sort_keys=True) + "\n" for t in state.timings))
     _write_checkpoint(out, state, cfg)
     _write_best(out, state, cfg)
-    history = population_history(population_pools(state.records, cfg))
-    if plot:
+    if derived:
+        history = population_history(population_pools(state.records, cfg))
         plot_fitness(out, history)
-    tensorboard_log.write(out, state.records, history, state.timings)
+        tensorboard_log.write(out, state.records, history, state.timings)
     f = state.scores.fitness[np.isfinite(state.scores.fitness)]
     elapsed = time.perf_counter() - started
     done = state.generation + 1 - first

@@ -1,7 +1,8 @@
 """TensorBoard events of an evolution run, rebuilt from its records.
 
-The events are derived data: after every generation the whole log is
-written again from ``generations.jsonl`` into a fresh folder that then
+The events are derived data: after a generation (at most once a minute
+during a run, and always after its last, evolve.REDRAW_EVERY_S) the whole
+log is written again from ``generations.jsonl`` into a fresh folder that then
 replaces ``RUN/tensorboard/``. A resumed run therefore shows exactly the
 curves of an uninterrupted one, with no repeated or missing steps, which
 appending to an events file across a kill could not promise.

@@ -69,19 +69,20 @@ def test_run_directory_contents(tmp_path):
     assert state.population.types.shape[0] == CFG.population
 
 
-def test_fitness_plot_is_throttled_but_always_final(tmp_path, monkeypatch):
-    """Within PLOT_EVERY_S the figure is drawn once, for the first generation,
-    and then again for the last one; the records and events go on every
-    generation."""
+def test_derived_outputs_are_throttled_but_always_final(tmp_path, monkeypatch):
+    """Within REDRAW_EVERY_S the figure and the events are rebuilt once, for
+    the first generation, and then for the last one, whole; the records and
+    checkpoints go on every generation."""
     drawn = []
     real = evolve.plot_fitness
     monkeypatch.setattr(evolve, "plot_fitness", lambda out, history: (drawn.append(len(history)), real(out, history)))
-    monkeypatch.setattr(evolve, "PLOT_EVERY_S", 3600.0)
+    monkeypatch.setattr(evolve, "REDRAW_EVERY_S", 3600.0)
     out = tmp_path / "run"
     run(out)
     assert drawn == [1, CFG.generations + 1]
     assert len(tensorboard_scalars(out / "tensorboard")["fitness/best"]) == CFG.generations + 1
-    monkeypatch.setattr(evolve, "PLOT_EVERY_S", 0.0)
+    assert len(list((out / "checkpoints").iterdir())) == CFG.generations + 1
+    monkeypatch.setattr(evolve, "REDRAW_EVERY_S", 0.0)
     drawn.clear()
     run(tmp_path / "every")
     assert drawn == list(range(1, CFG.generations + 2))
