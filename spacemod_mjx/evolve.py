@@ -46,6 +46,7 @@ from spacemod_mjx.io import atomic_write, atomic_write_text, claim_unused_dir, s
 
 RUN_FORMAT = "spacemod-run/6"  # /6: timings.jsonl holds the wall times, no longer the records
 READABLE_FORMATS = (RUN_FORMAT, "spacemod-run/5")
+"""Run formats whose results this version reads (spacemod report): /5 records only have one key more."""
 
 REDRAW_EVERY_S = 60.0
 """Seconds between two rebuilds of the derived outputs, plots/fitness.png
@@ -55,7 +56,6 @@ grow, and a sweep pays that once per run every generation: for the 12 runs
 of the paper's sweep with residual policies, seconds of a 13 s generation.
 The records, the checkpoint and best/ are still written every generation,
 and the last generation always rebuilds both."""
-"""Run formats whose results this version reads (spacemod report): /5 records only have one key more."""
 
 
 class RunError(ValueError):
