@@ -383,7 +383,19 @@ class TaskConfig:
 
     end_when_spent: bool = True
     """End the episode, with no penalty, once the fuel is gone and the range is
-    opening: nothing the policy does can change the outcome then."""
+    opening: nothing the policy does can change the outcome then. Off, PPO
+    does not learn MEEnv (docs/learning.md, "The free ending of a spent
+    episode")."""
+
+    spent_end_needs_fuel: bool = False
+    """With end_when_spent, only a body that carried fuel ends its episode
+    that way. A body without an energy module has an empty tank from the
+    start, and in MEEnv, where the range opens at once, the free ending stops
+    every episode at its first step, a return of about -19 against -200 to
+    -300 for most bodies that try and miss: an evolution then favours bodies
+    that carry nothing (results/residual_sweep/). On, such a body drifts to
+    the time limit like one with fuel and no thruster; a body with fuel is
+    unaffected. Off by default: every run so far ran without it."""
 
     def __post_init__(self):
         for name in ("start_distance", "d_work", "boundary_margin"):

@@ -379,10 +379,26 @@ def _check_resumable(run: Path, cfg: EvolveConfig) -> bool:
     saved = _saved_config(run)
     want = json.loads(json.dumps(dataclasses.asdict(cfg)))
     have = saved.get("config", {})
+    try:
+        full = json.loads(json.dumps(dataclasses.asdict(config_from_dict(have))))
+    except (TypeError, ValueError):
+        full = {}
+    have = _with_defaults(have, full)
     diff = _first_difference({**have, "generations": None}, {**want, "generations": None})
     if diff:
         raise RunError(f"{run}: was made with a different config ({diff}); resume with the same flags")
     return have.get("generations") != cfg.generations
+
+
+def _with_defaults(saved, full):
+    """``saved`` with the options it lacks taken from ``full`` (the same config
+    with this version's defaults filled in). An option added since a run was
+    made defaults to what runs did before it, so the run still resumes; an
+    option the run has and this version lacks stays, and differs."""
+    if not (isinstance(saved, dict) and isinstance(full, dict)):
+        return saved
+    return {**{k: v for k, v in full.items() if k not in saved},
+            **{k: _with_defaults(v, full.get(k)) for k, v in saved.items()}}
 
 
 def _first_difference(a, b, path="") -> str | None:

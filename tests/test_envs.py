@@ -203,6 +203,27 @@ def test_potential_based_shaping_discounts_and_ends_at_zero():
         dataclasses.replace(TASK, shaping_discount=0.0)
 
 
+def test_a_body_without_fuel_ends_for_free_only_without_spent_end_needs_fuel():
+    """A body with no energy module starts with an empty tank: once the range
+    opens, end_when_spent ends its episode at once unless spent_end_needs_fuel
+    asks for fuel first, which a body that has some does not notice."""
+    empty = J.from_json({"format": "spacemod-genome/1", "modules": [
+        {"type": "control"}, {"type": "auxiliary", "parent": 0, "face": "+x"}]})
+    sim0 = jitted()[0](jax.random.PRNGKey(5)).pipeline_state
+    sim1 = sim0.replace(pursuer=orbit.rel_state(sim0.pursuer.rho * 1.001, sim0.pursuer.v))   # 50 m further
+    info = physics.StepInfo(impulse=jnp.float32(0.0), mean_force=jnp.zeros(3), max_rate=jnp.float32(0.0),
+                            distance=jnp.full((65,), physics.separation(sim1)))
+    ends = {}
+    for needs in (False, True):
+        task = dataclasses.replace(TASK, shaping="distance", spent_end_needs_fuel=needs)
+        for name, g in (("empty", empty), ("six", J.load(GENOMES / "six_thrusters.json"))):
+            e = pursuit.for_genome("meenv", g, task)
+            spent = sim1.replace(impulse=e.body.impulse_budget)           # a tank used up
+            ends[name, needs] = bool(e.outcome(sim0, spent, info)["spent"])
+    assert physics.separation(sim1) > physics.separation(sim0)
+    assert ends == {("empty", False): True, ("six", False): True, ("empty", True): False, ("six", True): True}
+
+
 def test_meenv_evader_thrusts_away_at_tmaxe():
     phys = dataclasses.replace(PhysicsConfig(), gravity=False)
     reset, step = jitted("meenv", phys)

@@ -105,6 +105,22 @@ def test_refuses_existing_and_mismatched_runs(tmp_path):
         run(tmp_path / "empty", resume=True)
 
 
+def test_resumes_a_run_made_before_an_option_existed(tmp_path):
+    """A run whose config lacks an option this version has ran with its
+    default, and resumes; an option this version does not know is refused."""
+    out = tmp_path / "run"
+    run(out, dataclasses.replace(CFG, generations=1))
+    path = out / "config.json"
+    saved = json.loads(path.read_text())
+    del saved["config"]["task"]["spent_end_needs_fuel"]
+    path.write_text(json.dumps(saved))
+    assert run(out, resume=True).generation == CFG.generations
+    saved["config"]["task"]["an_option_from_the_future"] = 1
+    path.write_text(json.dumps(saved))
+    with pytest.raises(evolve.RunError, match="different config .*an_option_from_the_future"):
+        run(out, resume=True)
+
+
 class Boom(Exception):
     pass
 

@@ -204,6 +204,8 @@ class PursuitEnv(Env):
                | (radius > self.phys.orbit_radius + task.boundary_margin)) & ~success
         empty = self.tank_empty(sim)
         spent = task.end_when_spent & empty & (d1 > d0) & ~success & ~out
+        if task.spent_end_needs_fuel:
+            spent = spent & (self.body.impulse_budget > 0)
         timeout = sim.steps >= task.episode_steps
         ended = success | out | spent                          # by the task, not by the time limit
         done = ended | timeout
