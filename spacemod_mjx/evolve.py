@@ -500,15 +500,25 @@ def population_history(pools: list[tuple[int, list[dict]]]) -> list[tuple[int, n
 # The loop
 # ----------------------------------------------------------------------------
 
-@functools.lru_cache(maxsize=None)
 def _propose_fn(cfg: EvolveConfig):
-    return jax.jit(lambda key, pop, scores: outer_loop.propose(
-        key, cfg.algo, pop, scores, cfg.children, cfg.n_init, cfg.genome, cfg.operators, cfg.group))
+    # Keyed by what breeding reads, not the whole config, so that the runs of
+    # a sweep that differ only in seed or environment share one compilation.
+    return _propose_jit(cfg.algo, cfg.children, cfg.n_init, cfg.genome, cfg.operators, cfg.group)
 
 
 @functools.lru_cache(maxsize=None)
+def _propose_jit(algo: str, children: int, n_init: int, genome: GenomeConfig, operators, group: int):
+    return jax.jit(lambda key, pop, scores: outer_loop.propose(
+        key, algo, pop, scores, children, n_init, genome, operators, group))
+
+
 def _replace_fn(cfg: EvolveConfig):
-    return jax.jit(lambda pop, scores, kids, kid_scores: outer_loop.replace(cfg.algo, pop, scores, kids, kid_scores))
+    return _replace_jit(cfg.algo)
+
+
+@functools.lru_cache(maxsize=None)
+def _replace_jit(algo: str):
+    return jax.jit(lambda pop, scores, kids, kid_scores: outer_loop.replace(algo, pop, scores, kids, kid_scores))
 
 
 @functools.lru_cache(maxsize=None)

@@ -88,6 +88,16 @@ def test_derived_outputs_are_throttled_but_always_final(tmp_path, monkeypatch):
     assert drawn == list(range(1, CFG.generations + 2))
 
 
+def test_runs_differing_in_seed_or_env_share_their_breeding_programs():
+    # A sweep's runs differ in seed and environment; each compiling its own
+    # propose and replace cost seconds per run.
+    other = dataclasses.replace(CFG, seed=7, env="meenv")
+    assert evolve._propose_fn(other) is evolve._propose_fn(CFG)
+    assert evolve._replace_fn(other) is evolve._replace_fn(CFG)
+    assert evolve._propose_fn(dataclasses.replace(CFG, algo="ga")) is not evolve._propose_fn(CFG)
+    assert evolve._propose_fn(dataclasses.replace(CFG, children=2)) is not evolve._propose_fn(CFG)
+
+
 def test_same_seed_same_records(tmp_path):
     run(tmp_path / "a")
     run(tmp_path / "b")
