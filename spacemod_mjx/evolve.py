@@ -128,6 +128,7 @@ def ppo_evaluator(cfg: EvolveConfig, log: Callable[[str], None] = print):
             part = slice(start, start + len(gs))
             out.append(Evaluation(F=np.asarray(r.F[part], np.float64), success_rate=success[part],
                                   fuel_used=fuel[part], train_seconds=np.full(len(gs), r.wall / len(genomes)),
+                                  setup_seconds=np.full(len(gs), r.setup / len(genomes)),
                                   save=functools.partial(save, r, host, genomes, names, start),
                                   failed=np.asarray(r.failed[part], bool)))
             start += len(gs)
@@ -177,6 +178,10 @@ class Evaluation:
     """save(folder, ids): write each individual's trained policy to folder/<id>/."""
     failed: np.ndarray | None = None
     """bool [N]: training went NaN (else a NaN F means no episode ended)."""
+    setup_seconds: np.ndarray | None = None
+    """[N]: each individual's share of compiling the models on the host, like train_seconds."""
+    save_seconds: float = 0.0
+    """Writing the trained policies (set by the run that saved them)."""
 
 
 Evaluator = Callable[[int, Sequence[G.Genome]], Evaluation]
@@ -231,24 +236,30 @@ def _evaluate(genomes, ids, seed: int, cfg: EvolveConfig, cache: dict, policies:
     A generator: it yields its one request (seed, genomes to train) and is sent
     the Evaluation; returns the Evaluation of all ``genomes``.
     """
-    if not cfg.dedupe:
-        ev = yield seed, genomes
+    def save(ev, ids):
+        start = time.perf_counter()
         if ev.save is not None and policies is not None:
             ev.save(policies, [int(i) for i in ids])
+        return time.perf_counter() - start
+
+    if not cfg.dedupe:
+        ev = yield seed, genomes
+        ev.save_seconds = save(ev, ids)
         return ev
     keys = [canonical.canonical_hash(g) for g in genomes]
     todo = [i for i, k in enumerate(keys) if k not in cache]
+    seconds, setup, saving = np.zeros(len(keys)), np.zeros(len(keys)), 0.0
     if todo:
         fresh = yield seed, [genomes[i] for i in todo]
-        if fresh.save is not None and policies is not None:
-            fresh.save(policies, [int(ids[i]) for i in todo])
+        saving = save(fresh, [ids[i] for i in todo])
         for j, i in enumerate(todo):
             cache[keys[i]] = tuple(float(getattr(fresh, name)[j]) for name in _NUMBERS)
-    rows = np.array([cache[k] for k in keys], dtype=np.float64).reshape(len(keys), -1)
-    seconds = np.zeros(len(keys))
-    if todo:
         seconds[todo] = fresh.train_seconds
-    return Evaluation(*(rows[:, c] for c in range(rows.shape[1])), train_seconds=seconds)
+        if fresh.setup_seconds is not None:
+            setup[todo] = fresh.setup_seconds
+    rows = np.array([cache[k] for k in keys], dtype=np.float64).reshape(len(keys), -1)
+    return Evaluation(*(rows[:, c] for c in range(rows.shape[1])), train_seconds=seconds,
+                      setup_seconds=setup, save_seconds=saving)
 
 
 def _cache_from(records: list[dict]) -> dict:
@@ -314,14 +325,24 @@ def _write_checkpoint(run: Path, state: State, cfg: EvolveConfig) -> None:
     atomic_write(path, lambda tmp: np.savez(open(tmp, "wb"), **arrays))
 
 
-def _timing(generation: int, ev: Evaluation, cfg: EvolveConfig) -> dict:
-    """Wall time of a generation's inner loop: kept apart from the records,
-    which must not depend on how fast the machine was. Individuals reused by
-    de-duplication took no time and trained no steps."""
+def _timing(generation: int, ev: Evaluation, cfg: EvolveConfig, wall: float) -> dict:
+    """Where a generation's time went: kept apart from the records, which must
+    not depend on how fast the machine was. Individuals reused by
+    de-duplication took no time and trained no steps.
+
+    train_seconds: initialising and training the individuals; setup_seconds:
+    compiling their models on the host before that; save_seconds: writing
+    their policies; wall_seconds: the generation from breeding to its last
+    score, all of these included but not the writing of its results that
+    follows. In a sweep the inner loop is shared: train and setup are this
+    run's share of it, while wall_seconds also holds the other runs' share
+    and their breeding and writing."""
     seconds = float(np.sum(ev.train_seconds))
     trained = int(np.count_nonzero(ev.train_seconds))
     steps = trained * cfg.ppo.num_updates * cfg.ppo.steps_per_update
+    setup = None if ev.setup_seconds is None else float(np.sum(ev.setup_seconds))
     return {"generation": generation, "individuals": len(ev.F), "train_seconds": seconds,
+            "setup_seconds": setup, "save_seconds": float(ev.save_seconds), "wall_seconds": wall,
             "env_steps_per_s": steps / seconds if seconds > 0 else None,
             "device": jax.devices()[0].device_kind}
 
@@ -590,6 +611,7 @@ def generations(cfg: EvolveConfig, out, resume: bool = False, log: Callable[[str
     started = time.perf_counter()
     first = 0 if state is None else state.generation + 1   # the first generation this call runs (for the ETA)
 
+    mark = time.perf_counter()      # where the generation under way began
     if state is None:
         key = generation_key(cfg.seed, 0)
         pop, ok = _initial_fn(cfg.population, cfg.n_init, cfg.genome)(key)
@@ -603,8 +625,9 @@ def generations(cfg: EvolveConfig, out, resume: bool = False, log: Callable[[str
         _log_individuals(log, 0, ids, scores, ev)
         records = _records(0, ids, np.full((cfg.population, 2), -1), genomes, scores, metrics, ev)
         state = State(0, cfg.population, ids, _stack(genomes), scores, records,
-                      [_timing(0, ev, cfg)])
+                      [_timing(0, ev, cfg, time.perf_counter() - mark)])
         commit(out, state, cfg, log, started, first)
+        mark = time.perf_counter()
 
     propose, replace = _propose_fn(cfg), _replace_fn(cfg)
     while state.generation < cfg.generations:
@@ -630,8 +653,9 @@ def generations(cfg: EvolveConfig, out, resume: bool = False, log: Callable[[str
             population=jax.tree_util.tree_map(np.asarray, new_pop),
             scores=jax.tree_util.tree_map(np.asarray, new_scores),
             records=state.records + _records(g, kid_ids, parent_ids, kid_genomes, kid_scores, metrics, ev),
-            timings=state.timings + [_timing(g, ev, cfg)])
+            timings=state.timings + [_timing(g, ev, cfg, time.perf_counter() - mark)])
         commit(out, state, cfg, log, started, first)
+        mark = time.perf_counter()
     return state
 
 

@@ -608,13 +608,16 @@ def shard_population(tree, in_axes=None, mesh=None):
 class Result:
     """Host results of :func:`train`: members (Member[P], on the devices; on the
     host when several processes share the population),
-    curves (dict of [P, updates] numpy arrays), F [P], failed [P], wall seconds."""
+    curves (dict of [P, updates] numpy arrays), F [P], failed [P], wall seconds
+    (initialisation and training), setup seconds (compiling the bodies' models
+    on the host, before them)."""
 
     members: Member
     curves: dict
     F: np.ndarray
     failed: np.ndarray
     wall: float
+    setup: float = 0.0
 
 
 def train(key_seed, genomes: Sequence, env_name, cfg: PPOConfig, task, phys, morph,
@@ -647,7 +650,9 @@ def train(key_seed, genomes: Sequence, env_name, cfg: PPOConfig, task, phys, mor
         if not isinstance(env_name, str):
             env_name = list(env_name) + [env_name[-1]] * pad
         keys = jnp.concatenate([keys, jnp.repeat(keys[-1:], pad, axis=0)])
+    setup_start = time.perf_counter()
     env, models, in_axes, bodies = population_setup(genomes, env_name, task, phys, morph)
+    setup = time.perf_counter() - setup_start
     if bodies_override is not None:
         bodies = bodies_override
     mesh = None
@@ -691,7 +696,7 @@ def train(key_seed, genomes: Sequence, env_name, cfg: PPOConfig, task, phys, mor
     if pad:
         members = jax.tree_util.tree_map(lambda x: x[:p], members)
     return Result(members=members, curves=joined, F=F, failed=cluster.to_host(members.failed),
-                  wall=time.perf_counter() - start)
+                  wall=time.perf_counter() - start, setup=setup)
 
 
 def deterministic_policy(nets, normalizer, policy_params) -> Callable:

@@ -324,6 +324,9 @@ def test_real_training_gives_the_same_records_twice(tmp_path):
     assert all(r["F"] is not None for r in records(tmp_path / "a"))
     timings = evolve.read_timings(tmp_path / "a")
     assert [t["generation"] for t in timings] == [0] and timings[0]["train_seconds"] > 0
+    t = timings[0]
+    assert t["setup_seconds"] > 0 and t["save_seconds"] > 0      # the models compiled, the policies written
+    assert t["wall_seconds"] >= t["train_seconds"] + t["setup_seconds"] + t["save_seconds"]
 
 
 def test_merged_requests_train_with_their_own_keys():
