@@ -136,7 +136,9 @@ class PhysicsConfig:
     same. Each iteration costs a fixed launch and trip-count check on a GPU:
     at 5 (4 + 9 iterations per control step instead of 20 + 45) a PPO update
     of 16 bodies x 256 envs took 35.0 ms against 43.0 ms at 1 on one H100, in
-    one call, for about the same first compilation (BENCHMARKS.md)."""
+    one call. A paper run's first generation compiles about 37 s longer at 5,
+    so unrolling pays from about its 19th generation on; 10 was slower than 5
+    (BENCHMARKS.md)."""
 
     rotation_dt: float = 0.25
     """s, the longest step of the rotation integrator; each physics substep is
