@@ -448,9 +448,11 @@ class PPOConfig:
     control steps per 800k-step body instead of 12,512). It learns as well:
     MEEnv, six-thruster body, seeds 0-2, 83.2 / 85.5 / 80.1 % eval success
     against 81.2 / 73.4 / 91.8 % for 64 x 32 (76.9 % for seed 0 in the same
-    build); FEEnv seed 0 98.4 against 98.8 % (docs/learning.md). Eight steps still carry the success bonus
-    back through the value bootstrap; 512 x 4 learned more slowly (74.2 %
-    on MEEnv seed 0). The other
+    build); FEEnv seed 0 98.4 against 98.8 % (docs/learning.md). Halving
+    the chain again, 512 x 4, learns as well at discounting 0.98: MEEnv
+    seeds 0-15, 85.4 +- 1.8 % against 85.1 +- 2.1 % for 256 x 8 on the same
+    seeds, paired p = 0.85 (at 0.99 one seed had given 74.2 %); its speed on a
+    GPU is not yet measured, so 256 x 8 stays the default. The other
     values are ours (the paper does not state them):
 
     - discounting 0.98: a capture takes 40-100 steps, and 0.98^35 = 0.5
