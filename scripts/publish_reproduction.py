@@ -16,6 +16,9 @@ Writes, per environment E:
     bodies_E.png        each algorithm's final best body (Fig. 11)
     gallery_E.png       the first algorithm's best body at its first,
                         middle and last generation (Fig. 6)
+    best/E_RUN/         each algorithm's best body over its seeds (the one
+                        summary.json evaluates): genome.json, robot.xml and,
+                        where it was trained, policy/ for `spacemod eval`
 and, over all sweeps:
     trajectories.png    one row per environment, in the order the sweeps are
                         given: that run's first and final best body flying
@@ -35,6 +38,24 @@ from spacemod_mjx import evolve, report, sweep
 from spacemod_mjx.io import atomic_write_text
 
 
+def best_run(entry: dict, algo: str) -> str | None:
+    """The run of an algorithm's summary entry whose final best is highest:
+    the one the sweep evaluated, or where it evaluated none, the same choice."""
+    if "best_run" in entry:
+        return entry["best_run"]
+    finite = [(b, s) for b, s in zip(entry["final_best_fitness"], entry["seeds"]) if b is not None]
+    return sweep.run_name(algo, max(finite, key=lambda bs: bs[0])[1]) if finite else None
+
+
+def copy_body(best: Path, dest: Path) -> None:
+    """A run's best/ (genome, MJCF, policy) to ``dest``, replacing it whole."""
+    tmp = dest.with_name(dest.name + ".tmp")
+    shutil.rmtree(tmp, ignore_errors=True)
+    shutil.copytree(best, tmp)
+    shutil.rmtree(dest, ignore_errors=True)
+    tmp.rename(dest)
+
+
 def publish(sweep_dir: Path, out: Path, seed: int) -> tuple[str, dict, str, Path | None]:
     """Copy one sweep's figures into ``out``; returns (env, its summary entry,
     its comparison with the paper, the saved trajectories of its best run or None)."""
@@ -48,7 +69,11 @@ def publish(sweep_dir: Path, out: Path, seed: int) -> tuple[str, dict, str, Path
     for name in (f"fitness_{env}.png", f"frameworks_{env}.png", f"bodies_{env}.png"):
         if (sweep_dir / "plots" / name).is_file():
             shutil.copyfile(sweep_dir / "plots" / name, out / name)
-    best = summary[algos[0]].get("best_run") or sweep.run_name(algos[0], seeds[0])
+    for algo in algos:
+        name = best_run(summary[algo], algo)
+        if name is not None:
+            copy_body(sweep_dir / name / "best", out / "best" / f"{env}_{name}")
+    best = best_run(summary[algos[0]], algos[0]) or sweep.run_name(algos[0], seeds[0])
     run = report.load(sweep_dir / best)
     report.report(run, seed=seed, log=lambda line: print(f"{env}: {line}"))
     shutil.copyfile(run.path / "plots" / "gallery.png", out / f"gallery_{env}.png")

@@ -312,6 +312,10 @@ def test_publish_reproduction_merges_finished_sweeps(tmp_path, capsys):
         assert (out / name).stat().st_size > 1000, name
     # Standin runs train no policy, so there are no episodes to draw.
     assert not (out / "trajectories.png").exists()
+    for env in ("feenv", "meenv"):    # the one run of each is its best
+        body = out / "best" / f"{env}_ega-seed1"
+        assert (body / "genome.json").read_bytes() == (group / env / "ega-seed1" / "best" / "genome.json").read_bytes()
+        assert (body / "robot.xml").is_file() and not (out / "best" / f"{env}_ega-seed1.tmp").exists()
     capsys.readouterr()
     assert publish.main([str(fe), str(fe), "--out", str(out)]) == 2
     assert "a second sweep on feenv" in capsys.readouterr().err
