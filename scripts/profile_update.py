@@ -4,6 +4,7 @@
     python scripts/profile_update.py --population 192 --env both --parts chunk   # a sweep group's program
     python scripts/profile_update.py --parts chunk --set substep_unroll=5
     python scripts/profile_update.py --envs 512 --unroll-length 4 --parts chunk   # the same batch, half the chain
+    python scripts/profile_update.py --envs 512 --unroll-length 4 --minibatches 2 --parts chunk   # half the SGD steps
 
 An update is a rollout (``unroll_length`` control steps of every env, with
 the policy's inference) followed by learning from it (the observation
@@ -48,6 +49,8 @@ if __name__ == "__main__":
     p.add_argument("--envs", type=int, default=256, help="envs per member (PPOConfig.num_envs)")
     p.add_argument("--unroll-length", type=int, default=PPOConfig.unroll_length,
                    help="control steps per env in an update's rollout (PPOConfig.unroll_length)")
+    p.add_argument("--minibatches", type=int, default=PPOConfig.num_minibatches,
+                   help="SGD minibatches per epoch (PPOConfig.num_minibatches)")
     p.add_argument("--env", default="meenv", choices=["feenv", "meenv", "both"],
                    help="both: FEEnv and MEEnv members alternating in one program, as in a sweep group")
     p.add_argument("--repeats", type=int, default=5)
@@ -59,7 +62,7 @@ if __name__ == "__main__":
                    help="change a field of PhysicsConfig (repeatable), as in bench_physics.py")
     p.add_argument("--out", default=None)
     a = p.parse_args()
-    cfg = PPOConfig(num_envs=a.envs, unroll_length=a.unroll_length)
+    cfg = PPOConfig(num_envs=a.envs, unroll_length=a.unroll_length, num_minibatches=a.minibatches)
     task, phys, morph = TaskConfig(), benchmarks.physics_config(a.set), MorphologyConfig()
     genomes = benchmarks.random_genome_list(jax.random.PRNGKey(a.seed), a.population)
     envs = [("feenv", "meenv")[i % 2] for i in range(a.population)] if a.env == "both" else a.env
@@ -95,7 +98,7 @@ if __name__ == "__main__":
         "parts": a.parts,
         "ppo": dataclasses.asdict(cfg), "physics": dataclasses.asdict(phys),
         "command": f"python scripts/profile_update.py --population {a.population} --envs {a.envs} "
-                   f"--unroll-length {a.unroll_length} --env {a.env} --repeats {a.repeats} --parts {' '.join(a.parts)}"
+                   f"--unroll-length {a.unroll_length} --minibatches {a.minibatches} --env {a.env} --repeats {a.repeats} --parts {' '.join(a.parts)}"
                    + "".join(f" --set {item}" for item in a.set),
     }
     whole = rows.get("chunk", rows.get("update"))
