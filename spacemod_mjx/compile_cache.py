@@ -21,9 +21,13 @@ from pathlib import Path
 import jax
 
 ENV = "SPACEMOD_COMPILE_CACHE"
-# Programs that compile faster than this are not worth a disk read and write;
-# every trainer and rollout takes far longer.
-MIN_COMPILE_SECONDS = 1.0
+# Every program is kept, however fast it compiles (JAX's own default keeps
+# only those over 1 s). Besides its few large trainers, a run compiles about
+# 85 small programs (key handling, genome and metric functions, stacking),
+# each quick alone. Keeping them too took `spacemod evolve --preset smoke
+# --generations 0`, run a second time with another seed, from 25.9 to 19.6 s
+# on a 2-core CPU, for 0.4 MB more of disk.
+MIN_COMPILE_SECONDS = 0.0
 
 
 def turned_off() -> bool:

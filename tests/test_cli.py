@@ -343,7 +343,6 @@ def test_compile_cache_writes_where_told(tmp_path, setting):
     env["SPACEMOD_COMPILE_CACHE"] = str(tmp_path / "xla") if setting == "folder" else "off"
     script = ("import jax, jax.numpy as jnp\n"
               "from spacemod_mjx import compile_cache\n"
-              "compile_cache.MIN_COMPILE_SECONDS = 0.0\n"
               "print(compile_cache.enable())\n"
               "jax.jit(lambda x: jnp.sin(x) * 3.0)(jnp.ones(5)).block_until_ready()\n")
     r = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True, env=env)
