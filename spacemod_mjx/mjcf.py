@@ -41,6 +41,7 @@ genome's x, y, z. The free joint's rotational dofs are in the body frame
 
 from __future__ import annotations
 
+import collections
 import dataclasses
 import xml.etree.ElementTree as ET
 from typing import Sequence
@@ -440,7 +441,11 @@ def _same(a, b) -> bool:
 def _check_static(models: Sequence[mjx.Model]) -> None:
     """Raise ModelMismatchError naming the static fields in which a model differs."""
     ref = dict(_static_items(models[0]))
+    seen = {id(models[0])}
     for k, m in enumerate(models[1:], start=1):
+        if id(m) in seen:   # a kept model met again in the batch: checked already
+            continue
+        seen.add(id(m))
         bad = [(path, v) for path, v in _static_items(m) if not _same(ref[path], v)]
         if bad:
             path, v = bad[0]
@@ -476,9 +481,17 @@ def stack_models(models: Sequence[mujoco.MjModel], device: jax.Device | None = N
     if not models:
         raise ValueError("stack_models needs at least one model")
     cpu = jax.local_devices(backend="cpu")[0]
-    mx = [put_model(m, device=cpu) for m in models]
+    return _stack(tuple(put_model(m, device=cpu) for m in models), device, force)
+
+
+def _stack(mx: Sequence[mjx.Model], device, force) -> tuple[mjx.Model, mjx.Model]:
+    """:func:`stack_models` of models already on the host CPU device."""
     _check_static(mx)
-    paths_leaves = [jax.tree_util.tree_flatten_with_path(m)[0] for m in mx]
+    # A kept model met twice in the batch is one object: its leaves are read
+    # and compared once.
+    unique = {id(m): jax.tree_util.tree_flatten_with_path(m)[0] for m in mx}
+    paths_leaves = [unique[id(m)] for m in mx]
+    distinct = list(unique.values())
     treedef = jax.tree_util.tree_structure(mx[0])
     force = set(force)
     paths = [jax.tree_util.keystr(p, simple=True, separator=".") for p, _ in paths_leaves[0]]
@@ -487,9 +500,9 @@ def stack_models(models: Sequence[mujoco.MjModel], device: jax.Device | None = N
         raise ValueError(f"force names no leaf of mjx.Model: {sorted(unknown)}")
     leaves, axes = [], []
     for j, path in enumerate(paths):
-        vals = [np.asarray(pl[j][1]) for pl in paths_leaves]
+        vals = [np.asarray(pl[j][1]) for pl in distinct]
         if path in force or not all(_same(vals[0], v) for v in vals[1:]):
-            leaves.append(np.stack(vals))
+            leaves.append(np.stack([np.asarray(pl[j][1]) for pl in paths_leaves]))
             axes.append(0)
         else:
             leaves.append(vals[0])
@@ -518,13 +531,40 @@ def batch_models(genomes, morph: MorphologyConfig = MorphologyConfig(),
     ``genomes`` is a list of host genomes or one :class:`Genome` whose leaves
     have a leading population axis [P, M]. ``max_modules`` defaults to the
     genomes' slot count M. Each genome is compiled on its own
-    (:func:`padded_model`), then :func:`stack_models` stacks the leaves that
-    differ.
+    (:func:`padded_model`), and kept, so that a genome met again with the
+    same settings is not compiled again (the last 1,024 are kept); then the
+    leaves that differ are stacked as in :func:`stack_models`.
     """
     gs = _genome_list(genomes)
+    if not gs:
+        raise ValueError("batch_models needs at least one genome")
     slots = max_modules or gs[0].max_modules
-    models = [padded_model(g, slots, morph, phys, timestep=timestep) for g in gs]
-    return stack_models(models, device=device, force=force)
+    return _stack([_host_model(g, slots, morph, phys, timestep) for g in gs], device, force)
+
+
+# Compiled genomes, kept: an evolution's populations repeat many genomes (about
+# half of a paper sweep's generation is a genome seen before), and compiling
+# one (its MJCF, then mjx.put_model) is most of the host's work between
+# generations. An entry is about 10 kB of arrays; mjx.Model is immutable.
+_HOST_MODELS: collections.OrderedDict = collections.OrderedDict()
+_HOST_MODELS_KEPT = 1024
+
+
+def _host_model(g: G.Genome, slots: int, morph: MorphologyConfig, phys: PhysicsConfig,
+                timestep: float | None) -> mjx.Model:
+    """``put_model(padded_model(g, ...))`` on the host CPU device, from the cache where it is there."""
+    key = (tuple((a.dtype.str, a.shape, a.tobytes()) for a in (g.types, g.parent, g.face, g.live)),
+           slots, morph, phys, timestep)
+    model = _HOST_MODELS.get(key)
+    if model is None:
+        model = put_model(padded_model(g, slots, morph, phys, timestep=timestep),
+                          device=jax.local_devices(backend="cpu")[0])
+        _HOST_MODELS[key] = model
+        if len(_HOST_MODELS) > _HOST_MODELS_KEPT:
+            _HOST_MODELS.popitem(last=False)
+    else:
+        _HOST_MODELS.move_to_end(key)
+    return model
 
 
 def model_slice(batched: mjx.Model, in_axes: mjx.Model, i: int) -> mjx.Model:

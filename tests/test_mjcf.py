@@ -442,6 +442,23 @@ def test_model_slice_and_inputs(population, batch):
         mjcf.batch_models(four, max_modules=M, force=["body_nonsense"])
 
 
+def test_a_genome_met_again_is_not_compiled_again(population, batch, monkeypatch):
+    # A population with repeats, as evolution makes them: the kept models
+    # give the batch that compiling every genome afresh gives, bit for bit.
+    mixed = [population[i] for i in (5, 1, 5, 0, 1, 5)]
+    fresh = mjcf.stack_models([mjcf.padded_model(g, M, MORPH, PHYS, timestep=DT) for g in mixed])
+    monkeypatch.setattr(mjcf, "padded_model", lambda *a, **k: pytest.fail("compiled a kept genome"))
+    kept = mjcf.batch_models(mixed, MORPH, PHYS, max_modules=M, timestep=DT)
+    for tree_kept, tree_fresh in zip(kept, fresh):
+        got, want = _paths(tree_kept), _paths(tree_fresh)
+        assert got.keys() == want.keys()
+        for path in want:
+            np.testing.assert_array_equal(np.asarray(got[path]), np.asarray(want[path]), err_msg=path)
+    # Other settings are other models.
+    with pytest.raises(pytest.fail.Exception, match="kept genome"):
+        mjcf.batch_models(mixed[:1], MORPH, PHYS, max_modules=M, timestep=DT / 2)
+
+
 def test_mismatched_structure_is_a_clear_error(fig1, population):
     with pytest.raises(mjcf.ModelMismatchError, match="static field.*'ngeom'"):
         mjcf.stack_models([mjcf.padded_model(fig1, 12), mjcf.padded_model(fig1, 13)])
