@@ -1,15 +1,16 @@
-"""The host's share of a generation: compiling and batching its bodies' models.
+"""The host's main share of a generation: compiling and batching its bodies' models.
 
     python scripts/bench_host_models.py runs/paper --generations 20 26
 
 Reads every run's generations.jsonl under RUNS (a run, a sweep or a sweep
-group: any folder below it that holds one), gathers each generation's
-genomes over the runs, as a sweep group trains them in one program, and
-times ``ppo.population_setup`` on them (what a generation's timings.jsonl
-row calls ``setup_seconds``) generation after generation in one process, as
-an evolution calls it. A genome met again is served from the
-models kept by earlier calls; ``--fresh`` empties them before each
-generation, to time compiling every body.
+group: any folder below it that holds one) and gathers each generation's
+genomes over the runs, as a sweep group trains them in one program. Then,
+generation after generation in one process, as an evolution calls it, it
+times ``mjcf.batch_models`` (which keeps each compiled genome, so a genome
+met again is not compiled again) against compiling every body afresh
+(``mjcf.stack_models`` of each genome's ``padded_model``), the two side by
+side so that both see the machine in the same state. The generations before
+FIRST are batched first, untimed, to fill the kept models as the run had.
 """
 
 import argparse
@@ -20,23 +21,27 @@ from pathlib import Path
 
 import numpy as np
 
-from spacemod_mjx import evolve, genome_json, mjcf, ppo
+from spacemod_mjx import evolve, genome_json, mjcf
 
 
-def generations(runs: Path) -> tuple[dict[int, list], dict[int, list], object]:
-    """({generation: genomes of every run under ``runs``}, {generation: their
-    environments}, the first run's config), in the runs' path order."""
+def generations(runs: Path) -> tuple[dict[int, list], object]:
+    """({generation: genomes of every run under ``runs``}, the first run's config)."""
     files = sorted(runs.rglob("generations.jsonl"))
     if not files:
         raise SystemExit(f"bench_host_models: no generations.jsonl under {runs}")
-    genomes, envs = collections.defaultdict(list), collections.defaultdict(list)
+    genomes = collections.defaultdict(list)
     for path in files:
-        env = evolve.load_config(path.parent).env
         for line in path.read_text().splitlines():
             record = json.loads(line)
             genomes[record["generation"]].append(genome_json.from_json(record["genome"]))
-            envs[record["generation"]].append(env)
-    return genomes, envs, evolve.load_config(files[0].parent)
+    return genomes, evolve.load_config(files[0].parent)
+
+
+def cpu_seconds(fn) -> float:
+    # CPU time rather than wall time: the steadier figure on a shared machine.
+    start = time.process_time()
+    fn()
+    return time.process_time() - start
 
 
 if __name__ == "__main__":
@@ -44,23 +49,20 @@ if __name__ == "__main__":
     p.add_argument("runs", type=Path)
     p.add_argument("--generations", type=int, nargs=2, metavar=("FIRST", "LAST"), default=None,
                    help="the range to time (default: all)")
-    p.add_argument("--fresh", action="store_true", help="compile every body, keeping none between generations")
     a = p.parse_args()
-    gens, envs, cfg = generations(a.runs)
+    gens, cfg = generations(a.runs)
     first, last = a.generations or (min(gens), max(gens))
-    setup = lambda g: ppo.population_setup(gens[g], envs[g], cfg.task, cfg.physics, cfg.morphology)
-    # JAX's start-up and first compilations, not timed: on the generation
-    # before, whose models an evolution would have kept, where there is one.
-    setup(first - 1 if first - 1 in gens else first)
-    if first - 1 not in gens:
-        mjcf._HOST_MODELS.clear()
-    walls = []
+    slots, morph, phys = cfg.genome.max_modules, cfg.morphology, cfg.physics
+    kept = lambda g: mjcf.batch_models(gens[g], morph, phys, max_modules=slots)
+    fresh = lambda g: mjcf.stack_models([mjcf.padded_model(x, slots, morph, phys) for x in gens[g]])
+    for g in sorted(gens):
+        if g < first:
+            kept(g)
+    rows = []
     for g in range(first, last + 1):
-        if a.fresh:
-            mjcf._HOST_MODELS.clear()
-        start = time.perf_counter()
-        setup(g)
-        walls.append(time.perf_counter() - start)
+        rows.append((cpu_seconds(lambda: fresh(g)), cpu_seconds(lambda: kept(g))))
         distinct = len({json.dumps(genome_json.to_json(x)) for x in gens[g]})
-        print(f"generation {g}: {len(gens[g])} bodies, {distinct} distinct, {walls[-1]:.2f} s")
-    print(f"median {np.median(walls):.2f} s a generation ({'fresh' if a.fresh else 'kept models'})")
+        print(f"generation {g}: {len(gens[g])} bodies, {distinct} distinct: every body compiled "
+              f"{rows[-1][0]:.2f} s, kept models {rows[-1][1]:.2f} s (CPU)")
+    med = np.median(rows, axis=0)
+    print(f"median {med[0]:.2f} s a generation compiling every body, {med[1]:.2f} s with the kept models")

@@ -438,15 +438,32 @@ def _same(a, b) -> bool:
     return bool(a == b)
 
 
-def _check_static(models: Sequence[mjx.Model]) -> None:
+@dataclasses.dataclass(frozen=True)
+class _HostModel:
+    """An mjx.Model taken apart on the host: its leaves as numpy arrays (a
+    tenth of the memory of the JAX arrays they come from) and its static
+    metadata, which every model of a batch must share."""
+    treedef: object
+    paths: tuple[str, ...]
+    leaves: tuple[np.ndarray, ...]
+    static: dict
+
+
+def _host(m: mjx.Model) -> _HostModel:
+    flat, treedef = jax.tree_util.tree_flatten_with_path(m)
+    return _HostModel(treedef, tuple(jax.tree_util.keystr(p, simple=True, separator=".") for p, _ in flat),
+                      tuple(np.array(v) for _, v in flat), dict(_static_items(m)))
+
+
+def _check_static(models: Sequence[_HostModel]) -> None:
     """Raise ModelMismatchError naming the static fields in which a model differs."""
-    ref = dict(_static_items(models[0]))
+    ref = models[0].static
     seen = {id(models[0])}
     for k, m in enumerate(models[1:], start=1):
         if id(m) in seen:   # a kept model met again in the batch: checked already
             continue
         seen.add(id(m))
-        bad = [(path, v) for path, v in _static_items(m) if not _same(ref[path], v)]
+        bad = [(path, v) for path, v in m.static.items() if not _same(ref[path], v)]
         if bad:
             path, v = bad[0]
             names = ", ".join(f"'{p}'" for p, _ in bad[:6]) + (", ..." if len(bad) > 6 else "")
@@ -454,8 +471,7 @@ def _check_static(models: Sequence[mjx.Model]) -> None:
                 f"model {k} differs from model 0 in static field(s) {names} "
                 f"(e.g. {path} = {_short(v)} here, {_short(ref[path])} in model 0); a batch needs one "
                 f"structure: compile every genome with the same max_modules and configs")
-    treedefs = {jax.tree_util.tree_structure(m) for m in models}
-    if len(treedefs) != 1:  # a kind of metadata that _static_items does not see
+    if len({m.treedef for m in models}) != 1:  # a kind of metadata that _static_items does not see
         raise ModelMismatchError("models have different pytree structures")
 
 
@@ -481,33 +497,30 @@ def stack_models(models: Sequence[mujoco.MjModel], device: jax.Device | None = N
     if not models:
         raise ValueError("stack_models needs at least one model")
     cpu = jax.local_devices(backend="cpu")[0]
-    return _stack(tuple(put_model(m, device=cpu) for m in models), device, force)
+    return _stack([_host(put_model(m, device=cpu)) for m in models], device, force)
 
 
-def _stack(mx: Sequence[mjx.Model], device, force) -> tuple[mjx.Model, mjx.Model]:
-    """:func:`stack_models` of models already on the host CPU device."""
-    _check_static(mx)
-    # A kept model met twice in the batch is one object: its leaves are read
-    # and compared once.
-    unique = {id(m): jax.tree_util.tree_flatten_with_path(m)[0] for m in mx}
-    paths_leaves = [unique[id(m)] for m in mx]
-    distinct = list(unique.values())
-    treedef = jax.tree_util.tree_structure(mx[0])
+def _stack(models: Sequence[_HostModel], device, force) -> tuple[mjx.Model, mjx.Model]:
+    """:func:`stack_models` of models taken apart on the host."""
+    _check_static(models)
+    # A kept model met twice in the batch is one object: it is compared once.
+    distinct = list({id(m): m for m in models}.values())
     force = set(force)
-    paths = [jax.tree_util.keystr(p, simple=True, separator=".") for p, _ in paths_leaves[0]]
+    paths = models[0].paths
     unknown = force - set(paths)
     if unknown:
         raise ValueError(f"force names no leaf of mjx.Model: {sorted(unknown)}")
     leaves, axes = [], []
     for j, path in enumerate(paths):
-        vals = [np.asarray(pl[j][1]) for pl in distinct]
-        if path in force or not all(_same(vals[0], v) for v in vals[1:]):
-            leaves.append(np.stack([np.asarray(pl[j][1]) for pl in paths_leaves]))
+        first = distinct[0].leaves[j]
+        if path in force or not all(_same(first, m.leaves[j]) for m in distinct[1:]):
+            leaves.append(np.stack([m.leaves[j] for m in models]))
             axes.append(0)
         else:
-            leaves.append(vals[0])
+            leaves.append(first)
             axes.append(None)
     device = device or jax.local_devices()[0]
+    treedef = models[0].treedef
     batched = jax.device_put(jax.tree_util.tree_unflatten(treedef, leaves), device)
     return batched, jax.tree_util.tree_unflatten(treedef, axes)
 
@@ -545,20 +558,21 @@ def batch_models(genomes, morph: MorphologyConfig = MorphologyConfig(),
 # Compiled genomes, kept: an evolution's populations repeat many genomes (about
 # half of a paper sweep's generation is a genome seen before), and compiling
 # one (its MJCF, then mjx.put_model) is most of the host's work between
-# generations. An entry is about 10 kB of arrays; mjx.Model is immutable.
+# generations. An entry takes about 80 kB of host memory (a 9 kB model, then
+# the arrays' and the metadata's Python objects); nothing writes to it.
 _HOST_MODELS: collections.OrderedDict = collections.OrderedDict()
 _HOST_MODELS_KEPT = 1024
 
 
 def _host_model(g: G.Genome, slots: int, morph: MorphologyConfig, phys: PhysicsConfig,
-                timestep: float | None) -> mjx.Model:
-    """``put_model(padded_model(g, ...))`` on the host CPU device, from the cache where it is there."""
+                timestep: float | None) -> _HostModel:
+    """``put_model(padded_model(g, ...))`` taken apart on the host, from the cache where it is there."""
     key = (tuple((a.dtype.str, a.shape, a.tobytes()) for a in (g.types, g.parent, g.face, g.live)),
            slots, morph, phys, timestep)
     model = _HOST_MODELS.get(key)
     if model is None:
-        model = put_model(padded_model(g, slots, morph, phys, timestep=timestep),
-                          device=jax.local_devices(backend="cpu")[0])
+        model = _host(put_model(padded_model(g, slots, morph, phys, timestep=timestep),
+                                device=jax.local_devices(backend="cpu")[0]))
         _HOST_MODELS[key] = model
         if len(_HOST_MODELS) > _HOST_MODELS_KEPT:
             _HOST_MODELS.popitem(last=False)
