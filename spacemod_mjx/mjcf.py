@@ -451,8 +451,11 @@ class _HostModel:
 
 def _host(m: mjx.Model) -> _HostModel:
     flat, treedef = jax.tree_util.tree_flatten_with_path(m)
+    leaves = tuple(np.array(v) for _, v in flat)
+    for leaf in leaves:     # kept and shared between batches: nothing may write to it
+        leaf.flags.writeable = False
     return _HostModel(treedef, tuple(jax.tree_util.keystr(p, simple=True, separator=".") for p, _ in flat),
-                      tuple(np.array(v) for _, v in flat), dict(_static_items(m)))
+                      leaves, dict(_static_items(m)))
 
 
 def _check_static(models: Sequence[_HostModel]) -> None:
