@@ -49,6 +49,8 @@ def best_run(entry: dict, algo: str) -> str | None:
 
 def copy_body(best: Path, dest: Path) -> None:
     """A run's best/ (genome, MJCF, policy) to ``dest``, replacing it whole."""
+    if not (best / "genome.json").is_file():
+        raise evolve.RunError(f"{best}: no best body (was the sweep copied whole, or with spacemod pack?)")
     tmp = dest.with_name(dest.name + ".tmp")
     shutil.rmtree(tmp, ignore_errors=True)
     shutil.copytree(best, tmp)

@@ -319,6 +319,10 @@ def test_publish_reproduction_merges_finished_sweeps(tmp_path, capsys):
     capsys.readouterr()
     assert publish.main([str(fe), str(fe), "--out", str(out)]) == 2
     assert "a second sweep on feenv" in capsys.readouterr().err
+    shutil.rmtree(fe / "ega-seed1" / "best")
+    assert publish.main([str(fe), "--out", str(out)]) == 2
+    err = capsys.readouterr().err
+    assert "no best body" in err and len(err.strip().splitlines()) == 1
     (me / "summary.json").unlink()
     assert publish.main([str(me), "--out", str(out)]) == 2
     err = capsys.readouterr().err
