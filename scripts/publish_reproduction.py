@@ -38,15 +38,6 @@ from spacemod_mjx import evolve, report, sweep
 from spacemod_mjx.io import atomic_write_text
 
 
-def best_run(entry: dict, algo: str) -> str | None:
-    """The run of an algorithm's summary entry whose final best is highest:
-    the one the sweep evaluated, or where it evaluated none, the same choice."""
-    if "best_run" in entry:
-        return entry["best_run"]
-    finite = [(b, s) for b, s in zip(entry["final_best_fitness"], entry["seeds"]) if b is not None]
-    return sweep.run_name(algo, max(finite, key=lambda bs: bs[0])[1]) if finite else None
-
-
 def copy_body(best: Path, dest: Path) -> None:
     """A run's best/ (genome, MJCF, policy) to ``dest``, replacing it whole."""
     if not (best / "genome.json").is_file():
@@ -72,10 +63,10 @@ def publish(sweep_dir: Path, out: Path, seed: int) -> tuple[str, dict, str, Path
         if (sweep_dir / "plots" / name).is_file():
             shutil.copyfile(sweep_dir / "plots" / name, out / name)
     for algo in algos:
-        name = best_run(summary[algo], algo)
-        if name is not None:
+        if "best_run" in summary[algo]:
+            name = summary[algo]["best_run"]
             copy_body(sweep_dir / name / "best", out / "best" / f"{env}_{name}")
-    best = best_run(summary[algos[0]], algos[0]) or sweep.run_name(algos[0], seeds[0])
+    best = summary[algos[0]].get("best_run") or sweep.run_name(algos[0], seeds[0])
     run = report.load(sweep_dir / best)
     report.report(run, seed=seed, log=lambda line: print(f"{env}: {line}"))
     shutil.copyfile(run.path / "plots" / "gallery.png", out / f"gallery_{env}.png")

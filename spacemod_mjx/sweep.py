@@ -278,8 +278,9 @@ def load_group(out) -> list[Part]:
 def summarize(out, states: dict[str, evolve.State], base: EvolveConfig, algos: Sequence[str],
               seeds: Sequence[int], episodes: int = 256, eval_seed: int = 0) -> dict:
     """{env: {algo: {...}}}: per seed the final population's best and mean
-    fitness; of the best body over the seeds, its run and id and its trained
-    policy's success rate and fuel on ``episodes`` fresh episodes."""
+    fitness; of the best body over the seeds, its run and id and (unless
+    ``episodes`` is 0) its trained policy's success rate and fuel on
+    ``episodes`` fresh episodes."""
     out = Path(out)
     result = {}
     for algo in algos:
@@ -289,13 +290,12 @@ def summarize(out, states: dict[str, evolve.State], base: EvolveConfig, algos: S
                  "final_best_fitness": [_num(b) for b, _ in stats],
                  "final_mean_fitness": [_num(m) for _, m in stats]}
         finite = [i for i, (b, _) in enumerate(stats) if np.isfinite(b)]
-        if finite and episodes > 0:
-            i = max(finite, key=lambda k: stats[k][0])
-            name = names[i]
+        if finite:
+            name = names[max(finite, key=lambda k: stats[k][0])]
             state = states[name]
-            ident = int(state.ids[evolve.best_index(state.scores.fitness)])
-            entry.update(best_run=name, best_id=ident, **_policy_outcome(out / name / "best" / "policy",
-                                                                          episodes, eval_seed))
+            entry.update(best_run=name, best_id=int(state.ids[evolve.best_index(state.scores.fitness)]))
+            if episodes > 0:
+                entry.update(_policy_outcome(out / name / "best" / "policy", episodes, eval_seed))
         result[algo] = entry
     return {base.env: result}
 
