@@ -137,13 +137,8 @@ def ppo_evaluator(cfg: EvolveConfig, log: Callable[[str], None] = print):
     def save(r, host, genomes, names, start: int, folder: Path, ids: Sequence[int]) -> None:
         from spacemod_mjx import policy_io
 
-        members = host()
-        for j, ident in enumerate(ids):
-            i = start + j
-            take = lambda t: jax.tree_util.tree_map(lambda x: x[i], t)
-            policy_io.save_member(folder / str(ident), genomes[i], names[i], configs, take(members.params),
-                                  take(members.normalizer), float(r.F[i]), bool(r.failed[i]),
-                                  {k: v[i] for k, v in r.curves.items()})
+        policy_io.save_trained([folder / str(ident) for ident in ids], range(start, start + len(ids)), r, host(),
+                               genomes, names, configs)
 
     def evaluate(seed: int, genomes: Sequence[G.Genome]) -> "Evaluation":
         return many([(seed, genomes)])[0]

@@ -8,10 +8,16 @@ from pathlib import Path
 from typing import Callable
 
 
-def _umask() -> int:
+def _read_umask() -> int:
     mask = os.umask(0)
     os.umask(mask)
     return mask
+
+
+# Read once, at import: reading it means setting it for a moment, which would
+# race with the threads that write checkpoints (policy_io.save_trained) and
+# could leave files they create in that moment world-writable.
+_UMASK = _read_umask()
 
 
 def atomic_write(path, write: Callable[[str], None]) -> None:
@@ -19,7 +25,7 @@ def atomic_write(path, write: Callable[[str], None]) -> None:
     path = Path(path)
     fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.resolve().parent)
     os.close(fd)
-    os.chmod(tmp, 0o666 & ~_umask())   # mkstemp makes it owner-only; results are for sharing
+    os.chmod(tmp, 0o666 & ~_UMASK)   # mkstemp makes it owner-only; results are for sharing
     try:
         write(tmp)
         with open(tmp, "rb+") as f:
@@ -73,5 +79,5 @@ def staging_dir(parent, name: str) -> Path:
     """A fresh hidden folder in ``parent`` to build ``name`` in before renaming
     it into place, with the permissions a plain mkdir would give."""
     tmp = Path(tempfile.mkdtemp(prefix=f".{name}.", dir=parent))
-    os.chmod(tmp, 0o777 & ~_umask())
+    os.chmod(tmp, 0o777 & ~_UMASK)
     return tmp

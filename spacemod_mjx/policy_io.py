@@ -14,12 +14,14 @@ never sees half of one. :func:`load_policy` checks every part and raises
 
 from __future__ import annotations
 
+import concurrent.futures
 import dataclasses
 import json
 import os
 import shutil
 import tempfile
 from pathlib import Path
+from typing import Sequence
 
 import flax.serialization
 import jax
@@ -91,6 +93,33 @@ def save_member(path, genome, env_name: str, configs: dict, params, normalizer,
     except BaseException:
         shutil.rmtree(tmp, ignore_errors=True)
         raise
+
+
+SAVE_THREADS = 8
+"""Checkpoints written at once by :func:`save_trained`. Most of one's time is
+the disk's (four fsyncs), which threads overlap."""
+
+
+def save_trained(paths: Sequence, rows: Sequence[int], result, members, genomes: Sequence,
+                 env_names: Sequence[str], configs: dict) -> None:
+    """Write a trained population's members ``rows`` to ``paths`` (one checkpoint each).
+
+    ``result`` has the population's ``F`` [P], ``failed`` [P] and ``curves``
+    ({name: [P, U]}); ``members`` its trained parameters and normaliser,
+    already on the host (leaves [P, ...]); ``genomes`` and ``env_names`` are
+    indexed by row. Each checkpoint stays atomic; the call returns once every
+    one is written and raises the first error met.
+    """
+    def one(path, i):
+        take = lambda t: jax.tree_util.tree_map(lambda x: x[i], t)
+        save_member(path, genomes[i], env_names[i], configs, take(members.params), take(members.normalizer),
+                    float(result.F[i]), bool(result.failed[i]), {k: v[i] for k, v in result.curves.items()})
+
+    if len(paths) != len(rows):
+        raise ValueError(f"{len(paths)} paths for {len(rows)} rows")
+    with concurrent.futures.ThreadPoolExecutor(max(1, min(SAVE_THREADS, len(rows)))) as pool:
+        for f in [pool.submit(one, path, i) for path, i in zip(paths, rows)]:
+            f.result()
 
 
 @dataclasses.dataclass(frozen=True)

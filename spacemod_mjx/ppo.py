@@ -713,13 +713,7 @@ def save_result(out, result: Result, genomes: Sequence, env_name: str, configs: 
 
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
-    host = jax.device_get(result.members)
-    paths = []
-    for i, g in enumerate(genomes):
-        take = lambda t: jax.tree_util.tree_map(lambda x: x[i], t)
-        path = out / f"member_{i}"
-        policy_io.save_member(path, g, env_name, configs, take(host.params), take(host.normalizer),
-                              float(result.F[i]), bool(result.failed[i]),
-                              {k: v[i] for k, v in result.curves.items()})
-        paths.append(path)
+    paths = [out / f"member_{i}" for i in range(len(genomes))]
+    policy_io.save_trained(paths, range(len(genomes)), result, jax.device_get(result.members), genomes,
+                           [env_name] * len(genomes), configs)
     return paths

@@ -290,6 +290,14 @@ def test_checkpoint_round_trip_and_eval_cli(tmp_path, capsys):
     res = ppo.Result(members=m, curves={f: getattr(c, f) for f in ("mean_return", "F")},
                      F=np.asarray(ppo.fitness(m)), failed=np.asarray(m.failed), wall=0.0)
     paths = ppo.save_result(tmp_path / "run", res, gs, "feenv", CONFIGS)
+    mask = os.umask(0o022)
+    os.umask(mask)
+    for i, path in enumerate(paths):          # written several at once: each holds its own row
+        assert {f.stat().st_mode & 0o777 for f in path.iterdir()} == {0o666 & ~mask}
+        ck = policy_io.load_member(path)
+        assert J.to_json(ck.genome) == J.to_json(gs[i])
+        for a, b in zip(jax.tree_util.tree_leaves(ck.params), jax.tree_util.tree_leaves(member(m.params, i))):
+            assert np.array_equal(np.asarray(a), np.asarray(b)), i
     g, conf, act = policy_io.load_policy(paths[0])
     assert conf["ppo"] == CFG and conf["env"] == "feenv" and J.to_json(g) == J.to_json(gs[0])
     obs = jnp.zeros((5, pursuit.OBS_SIZE))
