@@ -18,6 +18,9 @@
 #
 # Every step resumes: if the script is stopped (a time limit, a crash), run
 # it again and the group continues from its last finished generation.
+# TIME_LIMIT=SECONDS (a batch job's limit) stops the sweep before a
+# generation that would end later, with exit status 75 and nothing published
+# yet; the next call goes on.
 # GENERATIONS (default 50, the paper's) may be given lower to stop early and
 # raised on a later call, which extends the finished group. To continue or
 # publish on another machine, move a `spacemod pack RUNS COPY` copy (about
@@ -34,11 +37,12 @@ generations=${2:-50}
 out=${3:-results}
 preset=${PRESET:-paper}
 read -r -a flags <<< "${FLAGS:-}"
+limit=(${TIME_LIMIT:+--time-limit "$TIME_LIMIT"})
 
 if [[ -f $runs/sweep.json ]]; then
-    spacemod sweep --resume "$runs" --generations "$generations"
+    spacemod sweep --resume "$runs" --generations "$generations" "${limit[@]}"
 else
     spacemod sweep --preset "$preset" --env meenv --algos ega ga random --also feenv:ega --seeds 0 1 2 \
-        --generations "$generations" --out "$runs" "${flags[@]}"
+        --generations "$generations" --out "$runs" "${limit[@]}" "${flags[@]}"
 fi
 python scripts/publish_reproduction.py "$runs/feenv" "$runs/meenv" --out "$out"

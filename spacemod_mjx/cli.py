@@ -14,6 +14,7 @@ import io
 import json
 import re
 import sys
+import time
 from pathlib import Path
 from typing import Annotated, Literal
 
@@ -28,6 +29,7 @@ from spacemod_mjx.io import unused_dir
 FAILED = 1
 USER_ERROR = 2
 INTERRUPTED = 130
+TIME_LIMIT = 75     # sysexits' EX_TEMPFAIL: stopped within --time-limit, to be resumed
 MAX_SIMULATED_TIME = 32_768.0   # s; see orbit.phase
 
 
@@ -225,11 +227,17 @@ class Evolve:
     """Continue the killed (or finished) run in this directory, with the
     configuration it was started with; no other flag may be given but
     --generations, which extends it (the generations already run are kept)."""
+    time_limit: float | None = None
+    """Seconds this call may take (a batch job's limit): it stops before a
+    generation that would end later, judged by the last generation's time,
+    and exits with 75; --resume then goes on. The first generation always runs."""
     config: Annotated[EvolveConfig, tyro.conf.arg(name="")] = named_preset("smoke")
     cluster: ClusterConfig = ClusterConfig()
     """Several processes (hosts) sharing the population; see cluster.py."""
 
     def run(self) -> int:
+        start = time.monotonic()
+        _check_time_limit(self.time_limit, self.cluster)
         from spacemod_mjx import cluster
 
         cluster.initialize(self.cluster)   # before evolve: its imports already make arrays
@@ -245,10 +253,12 @@ class Evolve:
                 cfg, out = self.config, self.out
                 if writer:
                     _new_run_dir(out)
-            state = evolve.run(cfg, out, evolve.ppo_evaluator(cfg, log), resume=self.resume is not None, log=log,
-                               write=writer)
+            evaluator = _time_limited(evolve.ppo_evaluator(cfg, log), self.time_limit, start)
+            state = evolve.run(cfg, out, evaluator, resume=self.resume is not None, log=log, write=writer)
         except evolve.RunError as e:
             raise UserError(str(e)) from None
+        except evolve.TimeLimitReached as e:
+            return _stopped(e, "evolve", out, self.time_limit)
         if not writer:
             return 0
         best = evolve.best_index(state.scores.fitness)
@@ -289,11 +299,17 @@ class Sweep:
     summary: Path | None = None
     """Also merge the summary, under the environment's key, into this JSON file
     (results/summary.json holds both environments)."""
+    time_limit: float | None = None
+    """Seconds this call may take (a batch job's limit): it stops before a
+    generation that would end later, judged by the last generation's time,
+    and exits with 75; --resume then goes on. The first generation always runs."""
     config: Annotated[EvolveConfig, tyro.conf.arg(name="")] = named_preset("smoke")
     cluster: ClusterConfig = ClusterConfig()
     """Several processes (hosts) sharing the population, as for evolve; see cluster.py."""
 
     def run(self) -> int:
+        start = time.monotonic()
+        _check_time_limit(self.time_limit, self.cluster)
         if self.episodes < 0:
             raise UserError(f"--episodes must be at least 0, got {self.episodes}")
         if self.summary is not None:
@@ -307,7 +323,7 @@ class Sweep:
         log = print if writer else (lambda _: None)
         try:
             parts, out = self._parts(sweep, writer)
-            evaluator = evolve.ppo_evaluator(parts[0].base, log)
+            evaluator = _time_limited(evolve.ppo_evaluator(parts[0].base, log), self.time_limit, start)
             if out is None:
                 (states,) = sweep.run_parts(parts, evaluator, resume=self.resume is not None, log=log, write=writer)
                 per_part = [states]
@@ -327,6 +343,8 @@ class Sweep:
                 summaries.append(summary)
         except (evolve.RunError, policy_io.PolicyError) as e:
             raise UserError(str(e)) from None
+        except evolve.TimeLimitReached as e:
+            return _stopped(e, "sweep", self.resume or self.out, self.time_limit)
         for summary in summaries:
             for env, entries in summary.items():
                 for algo, entry in entries.items():
@@ -360,6 +378,28 @@ class Sweep:
         if writer:
             _new_run_dir(self.out)
         return parts, out
+
+
+def _check_time_limit(seconds: float | None, cluster: ClusterConfig) -> None:
+    if seconds is None:
+        return
+    if not seconds > 0:
+        raise UserError(f"--time-limit must be a positive number of seconds, got {seconds}")
+    if cluster.num_processes > 1:
+        # Each process would judge the time alone and they could stop at different generations.
+        raise UserError("--time-limit is for one process; a cluster's processes could stop apart")
+
+
+def _time_limited(evaluator, seconds: float | None, start: float):
+    from spacemod_mjx import evolve
+
+    return evaluator if seconds is None else evolve.time_limited(evaluator, seconds, start)
+
+
+def _stopped(e, command: str, out: Path, seconds: float) -> int:
+    print(f"spacemod: stopped to end within --time-limit {seconds:g} s ({e}); "
+          f"continue with: spacemod {command} --resume {out}", file=sys.stderr)
+    return TIME_LIMIT
 
 
 def _preset_defaults(args: list[str], command: type, out: str = "{}", resume_flags: tuple[str, ...] = (),
@@ -710,9 +750,9 @@ def parse(args: list[str]):
     try:
         with contextlib.redirect_stderr(captured):
             if args[:1] == ["evolve"]:
-                return tyro.cli(Evolve, args=args[1:], default=_preset_defaults(args[1:], Evolve), prog="spacemod evolve")
+                return tyro.cli(Evolve, args=args[1:], default=_preset_defaults(args[1:], Evolve, resume_flags=("--time-limit",)), prog="spacemod evolve")
             if args[:1] == ["sweep"]:
-                defaults = _preset_defaults(args[1:], Sweep, "sweep-{}", ("--episodes", "--summary"),
+                defaults = _preset_defaults(args[1:], Sweep, "sweep-{}", ("--episodes", "--summary", "--time-limit"),
                                             ("--algo", "--seed"))
                 return tyro.cli(Sweep, args=args[1:], default=defaults, prog="spacemod sweep")
             return tyro.extras.subcommand_cli_from_dict(COMMANDS, prog="spacemod", args=args)
@@ -726,7 +766,8 @@ def parse(args: list[str]):
 
 def main(argv: list[str] | None = None) -> int:
     """Exit codes: 0 done, 1 the machine failed the job (a disk full, a folder
-    gone), 2 bad input, 130 interrupted (README, "Exit codes")."""
+    gone), 2 bad input, 75 stopped by --time-limit, to be resumed, 130
+    interrupted (README, "Exit codes")."""
     args = sys.argv[1:] if argv is None else argv
     try:
         command = parse(args)

@@ -62,6 +62,43 @@ class RunError(ValueError):
     """A run directory that cannot be used as asked. One line."""
 
 
+class TimeLimitReached(Exception):
+    """Raised before a generation that would end after the time limit
+    (:func:`time_limited`); every generation before it is whole on disk."""
+
+    def __init__(self, generation_seconds: float):
+        super().__init__(f"the next generation would take about {generation_seconds:.0f} s more")
+        self.generation_seconds = generation_seconds
+
+
+def time_limited(evaluator: "Evaluator", seconds: float, start: float) -> "Evaluator":
+    """``evaluator``, refusing (TimeLimitReached) a generation that, taking as
+    long as the last one did from call to call, would end more than
+    ``seconds`` after ``start`` (a time.monotonic() value). The first
+    generation it is called for always runs: nothing yet says how long one
+    takes. A run stopped so resumes as a killed one does, without losing the
+    generation a kill would have cut."""
+    last = None
+
+    def check() -> None:
+        nonlocal last
+        now = time.monotonic()
+        if last is not None and (now - start) + (now - last) > seconds:
+            raise TimeLimitReached(now - last)
+        last = now
+
+    def limited(seed: int, genomes: Sequence[G.Genome]) -> "Evaluation":
+        check()
+        return evaluator(seed, genomes)
+
+    def many(requests, envs=None):
+        check()     # once for all the requests of a generation (sweep.lockstep)
+        return evaluate_many(evaluator, requests, envs)
+
+    limited.many = many
+    return limited
+
+
 def new_dir(out: Path) -> None:
     """Create the folder of a new run, sweep or group, or RunError where it
     holds anything but what a kill left while it was being made."""

@@ -152,6 +152,42 @@ def test_resume_after_crash_is_identical(tmp_path):
     assert (out / "generations.jsonl").read_bytes() == (tmp_path / "clean" / "generations.jsonl").read_bytes()
 
 
+def test_a_run_stopped_by_its_time_limit_resumes_to_the_same_records(tmp_path):
+    def slow(seed, genomes):
+        time.sleep(0.2)
+        return evolve.standin_evaluator(seed, genomes)
+
+    out = tmp_path / "limited"
+    # Generation 0 always runs; generation 1, as long again, would end after 0.3 s.
+    with pytest.raises(evolve.TimeLimitReached):
+        evolve.run(CFG, out, evolve.time_limited(slow, 0.3, time.monotonic()), log=lambda s: None)
+    assert {r["generation"] for r in records(out)} == {0}
+    run(out, resume=True)
+    evolve.run(CFG, tmp_path / "roomy", evolve.time_limited(evolve.standin_evaluator, 1e6, time.monotonic()),
+               log=lambda s: None)
+    run(tmp_path / "clean")
+    for name in ("limited", "roomy"):
+        assert (tmp_path / name / "generations.jsonl").read_bytes() == \
+            (tmp_path / "clean" / "generations.jsonl").read_bytes()
+
+
+def test_evolve_stopped_by_its_time_limit_says_how_to_go_on(tmp_path, monkeypatch, capsys):
+    from spacemod_mjx.cli import main
+
+    def slow(seed, genomes):
+        time.sleep(0.2)
+        return evolve.standin_evaluator(seed, genomes)
+
+    monkeypatch.setattr(evolve, "ppo_evaluator", lambda cfg, log=print: slow)
+    out = tmp_path / "run"
+    flags = ["--generations", "2", "--population", "6", "--children", "2", "--n-init", "6"]
+    assert main(["evolve", "--out", str(out), "--time-limit", "0.3", *flags]) == 75
+    err = capsys.readouterr().err
+    assert f"continue with: spacemod evolve --resume {out}" in err and len(err.strip().splitlines()) == 1
+    assert main(["evolve", "--resume", str(out), "--time-limit", "1e6"]) == 0
+    assert {r["generation"] for r in records(out)} == {0, 1, 2}
+
+
 def test_a_run_extended_on_resume_is_the_longer_run(tmp_path):
     out = tmp_path / "run"
     run(out, dataclasses.replace(CFG, generations=1))

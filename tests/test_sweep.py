@@ -189,6 +189,34 @@ def test_a_killed_group_resumes_and_extends_on_the_command_line(tmp_path, monkey
     assert len(ev.calls) == 3 and [p.base.generations for p in sweep.load_group(packed)] == [3, 3]
 
 
+def test_a_time_limit_stops_a_group_between_generations_and_resume_goes_on(tmp_path, monkeypatch, capsys):
+    import time
+
+    class Slow(Merging):
+        def many(self, requests, envs=None):
+            time.sleep(0.2)
+            return super().many(requests, envs)
+
+    flags = ["--algos", "ega", "--seeds", "1", "--generations", "2", "--population", "6", "--children", "2",
+             "--n-init", "6", "--episodes", "0"]
+    ev = Slow()
+    monkeypatch.setattr(evolve, "ppo_evaluator", lambda cfg, log=print: ev)
+    out = tmp_path / "g"
+    # Generation 0 always runs; generation 1 would end after 0.3 s, so it does not start.
+    assert main(["sweep", "--out", str(out), "--env", "meenv", "--also", "feenv:ega", "--time-limit", "0.3",
+                 *flags]) == 75
+    err = capsys.readouterr().err
+    assert f"continue with: spacemod sweep --resume {out}" in err and len(err.strip().splitlines()) == 1
+    assert len(ev.calls) == 1 and not (out / "meenv" / "summary.json").exists()
+    assert main(["sweep", "--resume", str(out), "--time-limit", "1e6", "--episodes", "0"]) == 0
+    assert len(ev.calls) == 3
+    clean = tmp_path / "clean"
+    assert main(["sweep", "--out", str(clean), "--env", "meenv", "--also", "feenv:ega", *flags]) == 0
+    for env in ("meenv", "feenv"):
+        assert (out / env / "ega-seed1" / "generations.jsonl").read_bytes() == \
+            (clean / env / "ega-seed1" / "generations.jsonl").read_bytes()
+
+
 def test_a_group_killed_while_it_was_being_made_resumes_to_the_same_records(tmp_path):
     whole, cut = tmp_path / "whole", tmp_path / "cut"
     sweep.run_group(sweep.group(BASE, ALGOS, SEEDS, GROUP_ALSO, whole), whole, Merging(), log=quiet)
@@ -225,6 +253,9 @@ def test_a_group_killed_while_it_was_being_made_resumes_to_the_same_records(tmp_
     (["--seed", "3"], "--seed: a sweep takes --seeds"),
     (["--algos", "nope"], "nope"),
     (["--resume", "X", "--population", "3"], "drop --population"),
+    (["--time-limit", "0"], "--time-limit must be a positive number of seconds"),
+    (["--time-limit", "60", "--cluster.num-processes", "2", "--cluster.coordinator", "localhost:1234"],
+     "--time-limit is for one process"),
 ])
 def test_bad_sweep_flags_are_one_line_errors(tmp_path, capsys, args, message):
     args = [a.replace("X", str(tmp_path)) for a in args]
