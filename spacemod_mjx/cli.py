@@ -397,8 +397,9 @@ def _time_limited(evaluator, seconds: float | None, start: float):
 
 
 def _stopped(e, command: str, out: Path, seconds: float) -> int:
-    print(f"spacemod: stopped to end within --time-limit {seconds:g} s ({e}); "
-          f"continue with: spacemod {command} --resume {out}", file=sys.stderr)
+    # The generation's "training" line is already out: say that it did not start.
+    print(f"spacemod: stopped before training that generation, to end within --time-limit {seconds:g} s "
+          f"({e}); continue with: spacemod {command} --resume {out}", file=sys.stderr)
     return TIME_LIMIT
 
 

@@ -67,7 +67,7 @@ class TimeLimitReached(Exception):
     (:func:`time_limited`); every generation before it is whole on disk."""
 
     def __init__(self, generation_seconds: float):
-        super().__init__(f"the next generation would take about {generation_seconds:.0f} s more")
+        super().__init__(f"a generation takes about {generation_seconds:.0f} s")
         self.generation_seconds = generation_seconds
 
 
