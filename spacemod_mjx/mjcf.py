@@ -449,13 +449,18 @@ class _HostModel:
     static: dict
 
 
+_PATHS: dict = {}   # treedef -> its leaves' paths, which are the same for every model of a structure
+
+
 def _host(m: mjx.Model) -> _HostModel:
     flat, treedef = jax.tree_util.tree_flatten_with_path(m)
     leaves = tuple(np.array(v) for _, v in flat)
     for leaf in leaves:     # kept and shared between batches: nothing may write to it
         leaf.flags.writeable = False
-    return _HostModel(treedef, tuple(jax.tree_util.keystr(p, simple=True, separator=".") for p, _ in flat),
-                      leaves, dict(_static_items(m)))
+    paths = _PATHS.get(treedef)
+    if paths is None:
+        paths = _PATHS[treedef] = tuple(jax.tree_util.keystr(p, simple=True, separator=".") for p, _ in flat)
+    return _HostModel(treedef, paths, leaves, dict(_static_items(m)))
 
 
 def _check_static(models: Sequence[_HostModel]) -> None:
@@ -560,7 +565,7 @@ def batch_models(genomes, morph: MorphologyConfig = MorphologyConfig(),
 
 # Compiled genomes, kept: an evolution's populations repeat many genomes (about
 # half of a paper sweep's generation is a genome seen before), and compiling
-# one (its MJCF, then mjx.put_model) is most of the host's work between
+# one (its MJCF, then its arrays: :func:`_read_model`) is most of the host's work between
 # generations. An entry takes about 80 kB of host memory (a 9 kB model, then
 # the arrays' and the metadata's Python objects); nothing writes to it.
 _HOST_MODELS: collections.OrderedDict = collections.OrderedDict()
@@ -570,17 +575,113 @@ _HOST_MODELS_KEPT = 1024
 def _host_model(g: G.Genome, slots: int, morph: MorphologyConfig, phys: PhysicsConfig,
                 timestep: float | None) -> _HostModel:
     """``put_model(padded_model(g, ...))`` taken apart on the host, from the cache where it is there."""
-    key = (tuple((a.dtype.str, a.shape, a.tobytes()) for a in (g.types, g.parent, g.face, g.live)),
-           slots, morph, phys, timestep)
+    structure = (slots, morph, phys, timestep)
+    key = (tuple((a.dtype.str, a.shape, a.tobytes()) for a in (g.types, g.parent, g.face, g.live)), structure)
     model = _HOST_MODELS.get(key)
     if model is None:
-        model = _host(put_model(padded_model(g, slots, morph, phys, timestep=timestep),
-                                device=jax.local_devices(backend="cpu")[0]))
+        model = _read_model(padded_model(g, slots, morph, phys, timestep=timestep), structure)
         _HOST_MODELS[key] = model
         if len(_HOST_MODELS) > _HOST_MODELS_KEPT:
             _HOST_MODELS.popitem(last=False)
     else:
         _HOST_MODELS.move_to_end(key)
+    return model
+
+
+def _attribute_path(m: mujoco.MjModel, path: str) -> tuple[str, ...] | None:
+    """The MjModel attributes that an mjx.Model field is read from, or None
+    for a field that mjx.put_model derives (those under ``_impl`` that MjModel
+    lacks). ``_impl`` holds one backend's fields; MjModel has them at the top."""
+    names = tuple(n for n in path.split(".") if n != "_impl")
+    o = m
+    for n in names:
+        if not hasattr(o, n):
+            return None
+        o = getattr(o, n)
+    return names
+
+
+@dataclasses.dataclass
+class _Reader:
+    """How to take a padded template apart without ``mjx.put_model``, learnt
+    from one model that went through it. Every leaf of an mjx.Model (all 129
+    in MJX 3.17) is an MjModel attribute cast to the leaf's dtype and shape;
+    so are the static fields but a few that put_model derives from the
+    friction losses, height fields, meshes, tendons and wraps, which a padded
+    template has by its structure, not by its genome's numbers: those are
+    taken from the model it learnt from. put_model's own work (it moves each
+    of the ~130 arrays onto a device and recasts it, then _host copies it
+    back) was three quarters of compiling a body; reading the attributes is
+    a small part of it. Its first :data:`_CHECKED` models are built both
+    ways and compared; one that differs in any field turns it off."""
+    ref: _HostModel
+    leaf_attrs: tuple
+    static_attrs: dict
+    checked: int = 0
+    trusted: bool = True
+
+    @classmethod
+    def learn(cls, m: mujoco.MjModel, ref: _HostModel) -> "_Reader | None":
+        leaf_attrs = tuple(_attribute_path(m, p) for p in ref.paths)
+        if any(a is None for a in leaf_attrs):
+            return None
+        return cls(ref, leaf_attrs, {p: _attribute_path(m, p) for p in ref.static})
+
+    def read(self, m: mujoco.MjModel) -> _HostModel:
+        def get(names):
+            o = m
+            for n in names:
+                o = getattr(o, n)
+            return o
+
+        def cast(value, like):      # as put_model gives it: the dtype and shape, or the Python type
+            if isinstance(like, np.ndarray):
+                return np.array(value, dtype=like.dtype).reshape(like.shape)
+            return type(like)(value)
+
+        leaves = tuple(cast(get(a), like) for a, like in zip(self.leaf_attrs, self.ref.leaves))
+        for leaf in leaves:
+            leaf.flags.writeable = False
+        static = {p: v if self.static_attrs[p] is None else cast(get(self.static_attrs[p]), v)
+                  for p, v in self.ref.static.items()}
+        return _HostModel(self.ref.treedef, self.ref.paths, leaves, static)
+
+
+_CHECKED = 8
+_READERS: dict = {}     # structure (slots, configs, timestep) -> _Reader, or None where it cannot be used
+
+
+def _same_model(a: _HostModel, b: _HostModel) -> bool:
+    return (a.treedef == b.treedef and len(a.leaves) == len(b.leaves)
+            and all(x.dtype == y.dtype and x.shape == y.shape and np.array_equal(x, y, equal_nan=True)
+                    for x, y in zip(a.leaves, b.leaves))
+            and a.static.keys() == b.static.keys() and all(_same(a.static[k], b.static[k]) for k in a.static))
+
+
+def _put_host(m: mujoco.MjModel) -> _HostModel:
+    return _host(put_model(m, device=jax.local_devices(backend="cpu")[0]))
+
+
+def _read_model(m: mujoco.MjModel, structure) -> _HostModel:
+    """``_host(put_model(m))`` for a padded template of ``structure``, read
+    from its attributes once a :class:`_Reader` for the structure is trusted."""
+    reader = _READERS.get(structure, False)
+    if reader is False:
+        model = _put_host(m)
+        _READERS[structure] = _Reader.learn(m, model)
+        return model
+    if reader is None or not reader.trusted:
+        return _put_host(m)
+    try:
+        model = reader.read(m)
+    except (ValueError, TypeError):     # a shape or kind unlike the structure's: put_model says what differs
+        return _put_host(m)
+    if reader.checked < _CHECKED:
+        reader.checked += 1
+        checked = _put_host(m)
+        if not _same_model(model, checked):
+            reader.trusted = False
+            return checked
     return model
 
 

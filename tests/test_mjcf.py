@@ -459,6 +459,33 @@ def test_a_genome_met_again_is_not_compiled_again(population, batch, monkeypatch
         mjcf.batch_models(mixed[:1], MORPH, PHYS, max_modules=M, timestep=DT / 2)
 
 
+def test_templates_read_from_their_attributes_are_what_put_model_gives(population):
+    # batch_models reads a template's arrays off the MjModel instead of going
+    # through mjx.put_model. Every leaf must be readable so (else it falls
+    # back to put_model, at four times the cost), and equal in dtype, shape
+    # and value, with the same static fields.
+    models = [mjcf.padded_model(g, M, MORPH, PHYS, timestep=DT) for g in population]
+    reader = mjcf._Reader.learn(models[0], mjcf._put_host(models[0]))
+    assert reader is not None
+    derived = sorted(p for p, names in reader.static_attrs.items() if names is None)
+    assert all(p.startswith(("_impl.", "opt._impl.")) for p in derived), derived
+    for i, m in enumerate(models):
+        assert mjcf._same_model(reader.read(m), mjcf._put_host(m)), i
+
+
+def test_a_reader_that_disagrees_with_put_model_is_turned_off(population, monkeypatch):
+    models = [mjcf.padded_model(g, M, MORPH, PHYS, timestep=DT) for g in population[:3]]
+    reader = mjcf._Reader.learn(models[0], mjcf._put_host(models[0]))
+    wrong = list(reader.leaf_attrs)
+    wrong[reader.ref.paths.index("body_mass")] = ("body_subtreemass",)
+    reader.leaf_attrs = tuple(wrong)
+    structure = ("a structure of this test",)
+    monkeypatch.setitem(mjcf._READERS, structure, reader)
+    for m in models[1:]:
+        assert mjcf._same_model(mjcf._read_model(m, structure), mjcf._put_host(m))
+    assert not reader.trusted and reader.checked == 1
+
+
 def test_mismatched_structure_is_a_clear_error(fig1, population):
     with pytest.raises(mjcf.ModelMismatchError, match="static field.*'ngeom'"):
         mjcf.stack_models([mjcf.padded_model(fig1, 12), mjcf.padded_model(fig1, 13)])
