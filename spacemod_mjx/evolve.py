@@ -20,7 +20,11 @@ A generation's randomness is ``fold_in(PRNGKey(seed), generation)``, so a
 resumed run replays exactly what an uninterrupted one would have done. The
 records file is rewritten (atomically) before the checkpoint of the same
 generation; on resume, records newer than the newest readable checkpoint are
-dropped and redone, so nothing is lost or duplicated.
+dropped and redone, so nothing is lost or duplicated. A checkpoint newer than
+the records cannot come from a kill, only from a copy made while the run was
+writing (one file copied before a generation's commit, the other after it);
+resume then takes the checkpoint before it, and the copy loses that
+generation, which is redone, rather than its records.
 """
 
 from __future__ import annotations
@@ -413,11 +417,16 @@ def read_records(run: Path) -> list[dict]:
 
 def _load_latest(run: Path, warn: Callable[[str], None]) -> State | None:
     records = read_records(run)
+    recorded = max((r["generation"] for r in records), default=-1)
     for ckpt in sorted((run / "checkpoints").glob("gen_*.npz"), reverse=True):
         try:
             state = _read_checkpoint(ckpt, records)
         except (OSError, KeyError, ValueError, zipfile.BadZipFile, EOFError) as e:
             warn(f"warning: checkpoint {ckpt.name} is unreadable ({type(e).__name__}); using the previous one")
+            continue
+        if state.generation > recorded:
+            warn(f"warning: checkpoint {ckpt.name} is newer than generations.jsonl (a copy made while the run "
+                 f"was writing?); using the previous one")
             continue
         state.timings = [t for t in read_timings(run) if t.get("generation", 1 << 30) <= state.generation]
         return state

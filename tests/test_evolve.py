@@ -224,6 +224,21 @@ def test_truncated_newest_checkpoint_falls_back(tmp_path):
     assert (out / "generations.jsonl").read_bytes() == (tmp_path / "clean" / "generations.jsonl").read_bytes()
 
 
+def test_a_copy_whose_records_lag_its_checkpoint_resumes_from_the_one_before(tmp_path):
+    # A copy of a run taken while it committed generation 2: generations.jsonl
+    # copied before the commit, checkpoints/ after it.
+    out = tmp_path / "run"
+    run(out, dataclasses.replace(CFG, generations=2))
+    lines = (out / "generations.jsonl").read_text().splitlines(keepends=True)
+    (out / "generations.jsonl").write_text("".join(l for l in lines if json.loads(l)["generation"] < 2))
+    warnings = []
+    evolve.run(dataclasses.replace(CFG, generations=2), out, evolve.standin_evaluator, resume=True,
+               log=warnings.append)
+    assert any("gen_0002.npz is newer than generations.jsonl" in w for w in warnings)
+    run(tmp_path / "clean", dataclasses.replace(CFG, generations=2))
+    assert (out / "generations.jsonl").read_bytes() == (tmp_path / "clean" / "generations.jsonl").read_bytes()
+
+
 SCRIPT = """
 import sys, time
 from spacemod_mjx import evolve
