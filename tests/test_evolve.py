@@ -211,32 +211,34 @@ def test_a_run_killed_before_its_first_checkpoint_resumes(tmp_path):
     assert (out / "generations.jsonl").read_bytes() == (tmp_path / "clean" / "generations.jsonl").read_bytes()
 
 
-def test_truncated_newest_checkpoint_falls_back(tmp_path):
+def _damaged_run_resumes_to_the_clean_records(tmp_path, damage, warning: str) -> None:
+    """A 2-generation run, damaged, then resumed: it warns and ends as an untouched run does."""
+    cfg = dataclasses.replace(CFG, generations=2)
     out = tmp_path / "run"
-    run(out, dataclasses.replace(CFG, generations=2))
-    newest = out / "checkpoints" / "gen_0002.npz"
-    newest.write_bytes(newest.read_bytes()[:100])
+    run(out, cfg)
+    damage(out)
     warnings = []
-    evolve.run(dataclasses.replace(CFG, generations=2), out, evolve.standin_evaluator, resume=True,
-               log=warnings.append)
-    assert any("gen_0002.npz is unreadable" in w for w in warnings)
-    run(tmp_path / "clean", dataclasses.replace(CFG, generations=2))
+    evolve.run(cfg, out, evolve.standin_evaluator, resume=True, log=warnings.append)
+    assert any(warning in w for w in warnings), warnings
+    run(tmp_path / "clean", cfg)
     assert (out / "generations.jsonl").read_bytes() == (tmp_path / "clean" / "generations.jsonl").read_bytes()
+
+
+def test_truncated_newest_checkpoint_falls_back(tmp_path):
+    def truncate(out):
+        newest = out / "checkpoints" / "gen_0002.npz"
+        newest.write_bytes(newest.read_bytes()[:100])
+    _damaged_run_resumes_to_the_clean_records(tmp_path, truncate, "gen_0002.npz is unreadable")
 
 
 def test_a_copy_whose_records_lag_its_checkpoint_resumes_from_the_one_before(tmp_path):
-    # A copy of a run taken while it committed generation 2: generations.jsonl
-    # copied before the commit, checkpoints/ after it.
-    out = tmp_path / "run"
-    run(out, dataclasses.replace(CFG, generations=2))
-    lines = (out / "generations.jsonl").read_text().splitlines(keepends=True)
-    (out / "generations.jsonl").write_text("".join(l for l in lines if json.loads(l)["generation"] < 2))
-    warnings = []
-    evolve.run(dataclasses.replace(CFG, generations=2), out, evolve.standin_evaluator, resume=True,
-               log=warnings.append)
-    assert any("gen_0002.npz is newer than generations.jsonl" in w for w in warnings)
-    run(tmp_path / "clean", dataclasses.replace(CFG, generations=2))
-    assert (out / "generations.jsonl").read_bytes() == (tmp_path / "clean" / "generations.jsonl").read_bytes()
+    def copied_mid_commit(out):
+        # A copy taken while the run committed generation 2: generations.jsonl
+        # copied before the commit, checkpoints/ after it.
+        lines = (out / "generations.jsonl").read_text().splitlines(keepends=True)
+        (out / "generations.jsonl").write_text("".join(l for l in lines if json.loads(l)["generation"] < 2))
+    _damaged_run_resumes_to_the_clean_records(tmp_path, copied_mid_commit,
+                                              "gen_0002.npz is newer than generations.jsonl")
 
 
 SCRIPT = """
