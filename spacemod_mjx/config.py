@@ -299,9 +299,9 @@ class TaskConfig:
     The learner maximises a return discounted by its own factor (PPO's
     discounting, 0.98 by default); only with the same gamma does the shaping
     sum, over every stretch of an episode, to a difference of end values and
-    so leave the best policy unchanged. With gamma = 1 under a 0.99 learner
-    each step also carries -(1 - 0.99) w_distance m_after, a charge for being
-    far that grows with the miss (about -4 a step at 200 km). Below 1 the undiscounted
+    so leave the best policy unchanged. With gamma = 1 under the default 0.98
+    learner each step also carries -(1 - 0.98) w_distance m_after, a charge for
+    being far that grows with the miss (about -8 a step at 200 km). Below 1 the undiscounted
     return gains w_distance (1 - gamma) times the summed distances."""
 
     shaping_horizon: float = 6_000.0
