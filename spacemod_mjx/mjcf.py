@@ -504,8 +504,7 @@ def stack_models(models: Sequence[mujoco.MjModel], device: jax.Device | None = N
     """
     if not models:
         raise ValueError("stack_models needs at least one model")
-    cpu = jax.local_devices(backend="cpu")[0]
-    return _stack([_host(put_model(m, device=cpu)) for m in models], device, force)
+    return _stack([_put_host(m) for m in models], device, force)
 
 
 def _stack(models: Sequence[_HostModel], device, force) -> tuple[mjx.Model, mjx.Model]:

@@ -96,8 +96,9 @@ def save_member(path, genome, env_name: str, configs: dict, params, normalizer,
 
 
 SAVE_THREADS = 8
-"""Checkpoints written at once by :func:`save_trained`. Most of one's time is
-the disk's (four fsyncs), which threads overlap."""
+"""Checkpoints written at once by :func:`save_trained`, so that a slow disk's
+four fsyncs per checkpoint overlap. On a 2-core CPU with a fast disk they
+gain nothing: 192 paper-size checkpoints take about 1 s with 1 thread or 8."""
 
 
 def save_trained(paths: Sequence, rows: Sequence[int], result, members, genomes: Sequence,
