@@ -1,10 +1,10 @@
 """Where one population-PPO update spends its time: the rollout against the learning.
 
-    python scripts/profile_update.py --population 16 --envs 256 --out results/profile_update.json
+    python scripts/profile_update.py --population 16 --out results/profile_update.json
     python scripts/profile_update.py --population 192 --env both --parts chunk   # a sweep group's program
     python scripts/profile_update.py --parts chunk --set substep_unroll=5
-    python scripts/profile_update.py --envs 512 --unroll-length 4 --parts chunk   # the same batch, half the chain
-    python scripts/profile_update.py --envs 512 --unroll-length 4 --minibatches 2 --parts chunk   # half the SGD steps
+    python scripts/profile_update.py --envs 256 --unroll-length 8 --parts chunk   # the same batch, twice the chain
+    python scripts/profile_update.py --minibatches 2 --parts chunk   # half the SGD steps
 
 An update is a rollout (``unroll_length`` control steps of every env, with
 the policy's inference) followed by learning from it (the observation
@@ -46,7 +46,7 @@ def timed(fn, args, repeats: int) -> tuple[float, float, object]:
 if __name__ == "__main__":
     p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("--population", type=int, default=16)
-    p.add_argument("--envs", type=int, default=256, help="envs per member (PPOConfig.num_envs)")
+    p.add_argument("--envs", type=int, default=PPOConfig.num_envs, help="envs per member (PPOConfig.num_envs)")
     p.add_argument("--unroll-length", type=int, default=PPOConfig.unroll_length,
                    help="control steps per env in an update's rollout (PPOConfig.unroll_length)")
     p.add_argument("--minibatches", type=int, default=PPOConfig.num_minibatches,

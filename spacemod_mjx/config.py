@@ -440,19 +440,24 @@ class PPOConfig:
     Paper Table 2 gives 800,000 steps, learning rate 1e-3, 10 epochs and batch
     2048. We read "batch" as the transitions collected per update (the rollout
     buffer, as in Stable-Baselines' n_steps), so num_envs x unroll_length =
-    256 x 8 = 2048, and split it into 4 minibatches of 512 for the 10 epochs.
+    512 x 4 = 2048, and split it into 4 minibatches of 512 for the 10 epochs.
     The split of the 2048 is ours. An update's unroll_length control steps
-    run one after another and the 256 envs side by side, so on a GPU, where
-    a control step costs the same at any width, 256 x 8 collects an update
-    in a quarter of the time 64 x 32 takes (391 x 8 = 3,128 sequential
-    control steps per 800k-step body instead of 12,512). It learns as well:
-    MEEnv, six-thruster body, seeds 0-2, 83.2 / 85.5 / 80.1 % eval success
-    against 81.2 / 73.4 / 91.8 % for 64 x 32 (76.9 % for seed 0 in the same
-    build); FEEnv seed 0 98.4 against 98.8 % (docs/learning.md). Halving
-    the chain again, 512 x 4, learns as well at discounting 0.98: MEEnv
-    seeds 0-15, 85.4 +- 1.8 % against 85.1 +- 2.1 % for 256 x 8 on the same
-    seeds, paired p = 0.85 (at 0.99 one seed had given 74.2 %); its speed on a
-    GPU is not yet measured, so 256 x 8 stays the default. The other
+    run one after another and the 512 envs side by side, and on a GPU a
+    control step costs nearly the same at any width, so the chain sets the
+    time: 16 bodies x 512 x 4 update in 20.9 ms against 35.2 ms for 256 x 8
+    (1.56M against 932k env steps/s with learning, one H100, the same call;
+    ``python scripts/profile_update.py --population 16 --parts chunk
+    --envs 512 --unroll-length 4``, results/profile_chunk_h100_512x4.json),
+    and 256 x 8 had already taken a quarter of the time of 64 x 32. Each
+    halving of the chain learns as well: 256 x 8 against 64 x 32 on MEEnv's
+    six-thruster body, seeds 0-2, 83.2 / 85.5 / 80.1 % eval success against
+    81.2 / 73.4 / 91.8 %, and FEEnv seed 0 98.4 against 98.8 %; 512 x 4
+    against 256 x 8 on MEEnv seeds 0-15, 85.4 +- 1.8 % against 85.1 +- 2.1
+    %, paired p = 0.85, on 8 % less fuel (docs/learning.md). Results made
+    before 512 x 4 became the default (the 256 x 8 ones) say so beside
+    their commands, which then carry ``--ppo.num-envs 256
+    --ppo.unroll-length 8``. Halving the minibatches instead (2 of 1024)
+    halves the capture rate. The other
     values are ours (the paper does not state them):
 
     - discounting 0.98: a capture takes 40-100 steps, and 0.98^35 = 0.5
@@ -471,9 +476,9 @@ class PPOConfig:
 
     total_steps: int = 800_000
     """Environment steps per member (paper Table 2); rounded up to whole updates."""
-    num_envs: int = 256
+    num_envs: int = 512
     """Parallel environments per member."""
-    unroll_length: int = 8
+    unroll_length: int = 4
     """Steps per environment per update."""
     num_minibatches: int = 4
     """Minibatches per epoch; each holds num_envs / num_minibatches whole unrolls."""
