@@ -42,7 +42,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from spacemod_mjx import __version__, canonical, fitness, morphology, outer_loop, tensorboard_log
+from spacemod_mjx import __version__, ahead, canonical, fitness, morphology, outer_loop, tensorboard_log
 from spacemod_mjx import genome as G
 from spacemod_mjx import genome_json
 from spacemod_mjx.config import EvolveConfig, GenomeConfig, MorphologyConfig, from_dict, preset  # noqa: F401 (re-exported)
@@ -653,12 +653,15 @@ def generations(cfg: EvolveConfig, out, resume: bool = False, log: Callable[[str
     first = 0 if state is None else state.generation + 1   # the first generation this call runs (for the ETA)
 
     mark = time.perf_counter()      # where the generation under way began
+    propose, replace = _propose_fn(cfg), _replace_fn(cfg)
     if state is None:
         key = generation_key(cfg.seed, 0)
         pop, ok = _initial_fn(cfg.population, cfg.n_init, cfg.genome)(key)
         if not bool(np.all(np.asarray(ok))):
             raise RunError("could not draw a valid initial population")
         genomes = _unstack(jax.tree_util.tree_map(np.asarray, pop))
+        if cfg.generations > 0 and _breeds_ahead():
+            _breed_ahead(cfg, propose, replace, jax.tree_util.tree_map(np.asarray, pop))
         ids = np.arange(cfg.population)
         log(f"generation 0/{cfg.generations}: training individuals {ids[0]}-{ids[-1]} at once")
         ev = yield from _evaluate(genomes, ids, cfg.seed * 1_000_003, cfg, cache, policies)
@@ -670,13 +673,12 @@ def generations(cfg: EvolveConfig, out, resume: bool = False, log: Callable[[str
         commit(out, state, cfg, log, started, first)
         mark = time.perf_counter()
 
-    propose, replace = _propose_fn(cfg), _replace_fn(cfg)
     while state.generation < cfg.generations:
         g = state.generation + 1
         key = generation_key(cfg.seed, g)
         pop = jax.tree_util.tree_map(jnp.asarray, state.population)
         scores = jax.tree_util.tree_map(jnp.asarray, state.scores)
-        kids, parents, ok, _ = propose(key, pop, scores)
+        kids, parents, ok, _ = ahead.start(propose, key, pop, scores)(key, pop, scores)
         if not bool(np.all(np.asarray(ok))):
             raise RunError(f"generation {g}: breeding found no valid child within "
                            f"{cfg.operators.max_attempts} attempts")
@@ -687,7 +689,8 @@ def generations(cfg: EvolveConfig, out, resume: bool = False, log: Callable[[str
         kid_scores, metrics = _score(kid_genomes, ev, cfg)
         _log_individuals(log, g, kid_ids, kid_scores, ev)
         parent_ids = np.where(np.asarray(parents) >= 0, state.ids[np.clip(np.asarray(parents), 0, None)], -1)
-        new_pop, new_scores, kept = replace(pop, scores, kids, jax.tree_util.tree_map(jnp.asarray, kid_scores))
+        kid_scores = jax.tree_util.tree_map(jnp.asarray, kid_scores)
+        new_pop, new_scores, kept = ahead.start(replace, pop, scores, kids, kid_scores)(pop, scores, kids, kid_scores)
         pool_ids = np.concatenate([state.ids, kid_ids])
         state = State(
             generation=g, next_id=state.next_id + cfg.children, ids=pool_ids[np.asarray(kept)],
@@ -698,6 +701,34 @@ def generations(cfg: EvolveConfig, out, resume: bool = False, log: Callable[[str
         commit(out, state, cfg, log, started, first)
         mark = time.perf_counter()
     return state
+
+
+def _breeds_ahead() -> bool:
+    """Whether generation 0 compiles the breeding programs on another thread
+    while it trains. Not on the CPU: its cores are the ones that compile and
+    run the trainer then, and the smoke preset took 51-52 s with it against
+    46-48 s without (the 2-core CPU, compile cache off). An accelerator's
+    host has cores to spare while the device trains."""
+    return jax.default_backend() != "cpu"
+
+
+def _breed_ahead(cfg: EvolveConfig, propose, replace, population) -> None:
+    """Compile the breeding programs on another thread while generation 0
+    trains (:mod:`ahead`); the generation loop then finds them compiled.
+
+    Their arguments are made the way the loop makes them (host arrays put
+    on the device, uncommitted; the children committed by propose), so the
+    programs are those the loop's calls ask for.
+    """
+    def scores(n):
+        return outer_loop.Scores(jnp.zeros((n,), jnp.float32), jnp.zeros((n, 4), jnp.float32))
+    key = generation_key(cfg.seed, 1)
+    pop = jax.tree_util.tree_map(jnp.asarray, population)
+    # Traced here first, so that the compiling thread reuses the trace.
+    kids = jax.eval_shape(propose, key, pop, scores(cfg.population))[0]
+    ahead.start(propose, key, pop, scores(cfg.population))
+    ahead.start(replace, pop, scores(cfg.population),
+                ahead.placed(kids, jax.sharding.SingleDeviceSharding(jax.devices()[0])), scores(cfg.children))
 
 
 def _log_individuals(log, generation: int, ids, scores, ev: Evaluation) -> None:

@@ -39,7 +39,7 @@ from brax.training.acme import running_statistics, specs
 from brax.training.agents.ppo import losses as ppo_losses
 from brax.training.agents.ppo import networks as ppo_networks
 
-from spacemod_mjx import cluster, mjcf, physics
+from spacemod_mjx import ahead, cluster, mjcf, physics
 from spacemod_mjx.config import PPOConfig
 from spacemod_mjx.envs import pursuit
 
@@ -364,6 +364,7 @@ class Population:
     """Compiled init and chunk functions for P members of one env and config.
 
     init(keys [P, 2], models, bodies) -> Member[P]
+    start(keys, models, bodies) -> (Member[P], chunk): init, compiling the chunk meanwhile
     chunk(members, models, bodies[, updates]) -> (Member[P], Curve[P, K]):
     the first ``updates`` (at most K, all K by default) of the chunk's K
     updates; the curve's other columns are NaN.
@@ -373,12 +374,28 @@ class Population:
     run_chunk: Callable
     networks: Any
     updates: int
+    compile_ahead: bool = False
 
-    def chunk(self, members, models, bodies, updates: int | None = None):
+    def start(self, keys, models, bodies) -> tuple[Member, Callable]:
+        """``(init(keys, models, bodies), chunk)``, where ``chunk`` is
+        :meth:`chunk` for these members. With ``compile_ahead``, its program
+        is compiled meanwhile on another thread (:mod:`ahead`), so the first
+        chunk waits only for what is left of that compilation: init's own
+        (its MJX pass for the wrench matrices) no longer adds to it."""
+        program = self.run_chunk
+        if self.compile_ahead and jax.process_count() == 1:
+            # The members will live where init puts them: with the bodies.
+            where = (getattr(jax.tree_util.tree_leaves(bodies)[0], "sharding", None)
+                     or jax.sharding.SingleDeviceSharding(jax.devices()[0]))
+            members = ahead.placed(jax.eval_shape(self.init, keys, models, bodies), where)
+            program = ahead.start(self.run_chunk, members, models, bodies, jnp.int32(0))
+        return self.init(keys, models, bodies), functools.partial(self.chunk, program=program)
+
+    def chunk(self, members, models, bodies, updates: int | None = None, program: Callable | None = None):
         n = self.updates if updates is None else updates
         if not 0 < n <= self.updates:
             raise ValueError(f"a chunk runs 1 to {self.updates} updates, not {n}")
-        return self.run_chunk(members, models, bodies, jnp.int32(n))
+        return (program or self.run_chunk)(members, models, bodies, jnp.int32(n))
 
 
 def population(env: pursuit.PursuitEnv, in_axes, cfg: PPOConfig, updates: int | None = None,
@@ -482,8 +499,11 @@ def population(env: pursuit.PursuitEnv, in_axes, cfg: PPOConfig, updates: int | 
         return jax.shard_map(fn, mesh=mesh, in_specs=(PS("pop"), model_specs, PS("pop")) + (PS(),) * n_shared,
                              out_specs=PS("pop"), check_vma=False)
 
+    # A sharded population's arguments carry shardings that an ahead
+    # compilation from shapes alone would not match.
     return Population(init=jax.jit(sharded(batched(init_one))),
-                      run_chunk=jax.jit(sharded(batched(chunk_one, 1), 1)), networks=nets, updates=k)
+                      run_chunk=jax.jit(sharded(batched(chunk_one, 1), 1)), networks=nets, updates=k,
+                      compile_ahead=mesh is None)
 
 
 _POPULATIONS: dict = {}
@@ -665,14 +685,14 @@ def train(key_seed, genomes: Sequence, env_name, cfg: PPOConfig, task, phys, mor
     chunk = min(cfg.updates_per_chunk, total)
     pop = cached_population(env, in_axes, cfg, chunk, mesh=mesh)
     start = time.perf_counter()
-    members = pop.init(keys, models, bodies)
+    members, run_chunk = pop.start(keys, models, bodies)
     curves, done = [], 0
     if on_chunk:
         on_chunk(0, members)
     while done < total:
         n = min(chunk, total - done)
         t0 = time.perf_counter()
-        members, c = pop.chunk(members, models, bodies, n)
+        members, c = run_chunk(members, models, bodies, n)
         c = jax.tree_util.tree_map(lambda x: x[:p, :n], cluster.to_host(c))
         curves.append(c)
         done += c.loss.shape[1]

@@ -104,6 +104,23 @@ def test_same_seed_same_records(tmp_path):
     assert (tmp_path / "a" / "generations.jsonl").read_bytes() == (tmp_path / "b" / "generations.jsonl").read_bytes()
 
 
+def test_breeding_compiled_ahead_is_what_the_loop_runs(tmp_path, monkeypatch):
+    # What a run on a GPU does: generation 0 compiles propose and replace on
+    # another thread. The loop must find those programs: one per function
+    # (shapes given ahead unlike the loop's would start a second) and no
+    # jit compilation of its own; the records are those of a plain run.
+    from spacemod_mjx import ahead
+    monkeypatch.setattr(ahead, "_STARTED", {})     # as in a new process (resumed runs start others)
+    monkeypatch.setattr(evolve, "_breeds_ahead", lambda: True)
+    run(tmp_path / "ahead")
+    for fn in (evolve._propose_fn(CFG), evolve._replace_fn(CFG)):
+        assert sum(key[0] is fn for key in ahead._STARTED) == 1 and fn._cache_size() == 0
+    monkeypatch.setattr(ahead, "_STARTED", {})
+    monkeypatch.setattr(evolve, "_breeds_ahead", lambda: False)
+    run(tmp_path / "plain")
+    assert (tmp_path / "ahead" / "generations.jsonl").read_bytes() == (tmp_path / "plain" / "generations.jsonl").read_bytes()
+
+
 def test_refuses_existing_and_mismatched_runs(tmp_path):
     out = tmp_path / "run"
     run(out)

@@ -173,12 +173,16 @@ def test_one_compiled_program_serves_other_bodies():
     assert flat(in_axes_r) == flat(in_axes)
     keys = ppo.member_keys(SEED + 1, 4)
     fresh = ppo.population(env_r, in_axes_r, CFG)
-    want = fresh.init(keys, models_r, bodies_r)
+    # start() compiles the chunk program on another thread while init runs;
+    # every chunk then runs that program, and jit never compiles its own.
+    want, chunk = fresh.start(keys, models_r, bodies_r)
     got = pop.init(keys, models_r, bodies_r)
     assert leaves_equal(want, got)
-    want, _ = fresh.chunk(want, models_r, bodies_r)
-    got, _ = pop.chunk(got, models_r, bodies_r)
+    for _ in range(2):
+        want, _ = chunk(want, models_r, bodies_r)
+    got, _ = pop.chunk(*pop.chunk(got, models_r, bodies_r)[:1], models_r, bodies_r)
     assert leaves_equal(want.params, got.params) and leaves_equal(want.ring, got.ring)
+    assert fresh.run_chunk._cache_size() == 0
     # ppo.train finds the program by its configuration, not by the bodies.
     assert ppo.cached_population(env_r, in_axes_r, CFG, CFG.updates_per_chunk) is pop
     # Bodies that happen to agree on leaves that bodies in general do not
