@@ -3,8 +3,8 @@
 XLA compiles in C++ with Python's lock released, so a program compiled on
 another thread overlaps whatever the main thread does meanwhile. The trainer
 compiles its chunk program, the largest it has, while the main thread
-traces, compiles and runs the population's init; an evolution compiles its
-breeding program while generation 0 trains. :func:`start` begins such a
+traces, compiles and runs the population's init; an evolution on an
+accelerator compiles its breeding programs while generation 0 trains. :func:`start` begins such a
 compilation, or finds the one begun for the same function and shapes, and
 returns a callable that runs through it.
 
@@ -17,11 +17,22 @@ call, and miss the on-disk cache too.
 
 from __future__ import annotations
 
+import os
 import threading
 from typing import Any, Callable
 
 import jax
 import numpy as np
+
+ENV = "SPACEMOD_COMPILE_AHEAD"
+
+
+def turned_off() -> bool:
+    """Whether ``$SPACEMOD_COMPILE_AHEAD`` says to compile each program where
+    it is first called instead (to time the two against each other, or to
+    rule the thread out)."""
+    return os.environ.get(ENV, "").lower() in ("off", "0", "none", "false")
+
 
 KEPT = 16
 """Programs kept, the oldest dropped first: a run uses a handful, one per
@@ -75,7 +86,9 @@ def start(fn: Callable, *args: Any) -> Ahead:
     """``fn`` (a ``jax.jit`` function) compiled for ``args`` (arrays or
     ``jax.ShapeDtypeStruct``) on another thread: begun now, unless that
     program is compiled or under way already, in which case that one is
-    returned."""
+    returned. Turned off (:func:`turned_off`), it is ``fn`` itself."""
+    if turned_off():
+        return fn
     key = (fn, signature(args))
     if key not in _STARTED:
         while len(_STARTED) >= KEPT:

@@ -709,7 +709,7 @@ def _breeds_ahead() -> bool:
     run the trainer then, and the smoke preset took 51-52 s with it against
     46-48 s without (the 2-core CPU, compile cache off). An accelerator's
     host has cores to spare while the device trains."""
-    return jax.default_backend() != "cpu"
+    return jax.default_backend() != "cpu" and not ahead.turned_off()
 
 
 def _breed_ahead(cfg: EvolveConfig, propose, replace, population) -> None:

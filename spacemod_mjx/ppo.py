@@ -383,7 +383,7 @@ class Population:
         chunk waits only for what is left of that compilation: init's own
         (its MJX pass for the wrench matrices) no longer adds to it."""
         program = self.run_chunk
-        if self.compile_ahead and jax.process_count() == 1:
+        if self.compile_ahead and jax.process_count() == 1 and not ahead.turned_off():
             # The members will live where init puts them: with the bodies.
             where = (getattr(jax.tree_util.tree_leaves(bodies)[0], "sharding", None)
                      or jax.sharding.SingleDeviceSharding(jax.devices()[0]))
