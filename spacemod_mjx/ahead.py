@@ -6,7 +6,8 @@ compiles its chunk program, the largest it has, while the main thread
 traces, compiles and runs the population's init; an evolution on an
 accelerator compiles its breeding programs while generation 0 trains. :func:`start` begins such a
 compilation, or finds the one begun for the same function and shapes, and
-returns a callable that runs through it.
+returns a callable that runs through it; :func:`call` runs a function that
+way.
 
 The shapes given to :func:`start` must carry the placement the real
 arguments will have (``jax.ShapeDtypeStruct(..., sharding=...)``): a
@@ -97,9 +98,17 @@ def start(fn: Callable, *args: Any) -> Ahead:
     return _STARTED[key]
 
 
-def placed(tree, sharding):
+def call(fn: Callable, *args: Any):
+    """``fn(*args)`` through :func:`start`'s program for these arguments:
+    the one compiled ahead where there is one, else compiled now."""
+    return start(fn, *args)(*args)
+
+
+def placed(tree, sharding=None):
     """``tree``'s leaves as ``jax.ShapeDtypeStruct`` placed by ``sharding``
-    (what :func:`start` needs for arrays not made yet)."""
+    (what :func:`start` needs for arrays not made yet); None: on the default
+    device, where a jit function's outputs land."""
+    sharding = sharding or jax.sharding.SingleDeviceSharding(jax.devices()[0])
     return jax.tree_util.tree_map(
         lambda x: jax.ShapeDtypeStruct(x.shape, x.dtype, weak_type=getattr(x, "weak_type", False),
                                        sharding=sharding), tree)

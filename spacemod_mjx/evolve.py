@@ -678,7 +678,7 @@ def generations(cfg: EvolveConfig, out, resume: bool = False, log: Callable[[str
         key = generation_key(cfg.seed, g)
         pop = jax.tree_util.tree_map(jnp.asarray, state.population)
         scores = jax.tree_util.tree_map(jnp.asarray, state.scores)
-        kids, parents, ok, _ = ahead.start(propose, key, pop, scores)(key, pop, scores)
+        kids, parents, ok, _ = ahead.call(propose, key, pop, scores)
         if not bool(np.all(np.asarray(ok))):
             raise RunError(f"generation {g}: breeding found no valid child within "
                            f"{cfg.operators.max_attempts} attempts")
@@ -690,7 +690,7 @@ def generations(cfg: EvolveConfig, out, resume: bool = False, log: Callable[[str
         _log_individuals(log, g, kid_ids, kid_scores, ev)
         parent_ids = np.where(np.asarray(parents) >= 0, state.ids[np.clip(np.asarray(parents), 0, None)], -1)
         kid_scores = jax.tree_util.tree_map(jnp.asarray, kid_scores)
-        new_pop, new_scores, kept = ahead.start(replace, pop, scores, kids, kid_scores)(pop, scores, kids, kid_scores)
+        new_pop, new_scores, kept = ahead.call(replace, pop, scores, kids, kid_scores)
         pool_ids = np.concatenate([state.ids, kid_ids])
         state = State(
             generation=g, next_id=state.next_id + cfg.children, ids=pool_ids[np.asarray(kept)],
@@ -727,8 +727,7 @@ def _breed_ahead(cfg: EvolveConfig, propose, replace, population) -> None:
     # Traced here first, so that the compiling thread reuses the trace.
     kids = jax.eval_shape(propose, key, pop, scores(cfg.population))[0]
     ahead.start(propose, key, pop, scores(cfg.population))
-    ahead.start(replace, pop, scores(cfg.population),
-                ahead.placed(kids, jax.sharding.SingleDeviceSharding(jax.devices()[0])), scores(cfg.children))
+    ahead.start(replace, pop, scores(cfg.population), ahead.placed(kids), scores(cfg.children))
 
 
 def _log_individuals(log, generation: int, ids, scores, ev: Evaluation) -> None:

@@ -385,8 +385,7 @@ class Population:
         program = self.run_chunk
         if self.compile_ahead and jax.process_count() == 1 and not ahead.turned_off():
             # The members will live where init puts them: with the bodies.
-            where = (getattr(jax.tree_util.tree_leaves(bodies)[0], "sharding", None)
-                     or jax.sharding.SingleDeviceSharding(jax.devices()[0]))
+            where = getattr(jax.tree_util.tree_leaves(bodies)[0], "sharding", None)
             members = ahead.placed(jax.eval_shape(self.init, keys, models, bodies), where)
             program = ahead.start(self.run_chunk, members, models, bodies, jnp.int32(0))
         return self.init(keys, models, bodies), functools.partial(self.chunk, program=program)

@@ -17,11 +17,11 @@ def fresh(monkeypatch):
 def test_a_program_compiled_from_shapes_is_the_one_the_call_runs():
     fn = jax.jit(lambda x, y: (x * 2 + y).sum(axis=0))
     x, y = jnp.arange(6.0).reshape(3, 2), jnp.ones(2)
-    where = jax.sharding.SingleDeviceSharding(jax.devices()[0])
-    program = ahead.start(fn, ahead.placed(jax.eval_shape(lambda: x), where), y)
+    program = ahead.start(fn, ahead.placed(jax.eval_shape(lambda: x)), y)
     assert ahead.signature((x, y)) == ahead.signature((jax.ShapeDtypeStruct((3, 2), jnp.float32), y))
     assert ahead.start(fn, x, y) is program          # the same shapes find the same program
     np.testing.assert_array_equal(program(x, y), fn.__wrapped__(x, y))
+    np.testing.assert_array_equal(ahead.call(fn, x, y), fn.__wrapped__(x, y))
     assert fn._cache_size() == 0                     # jit never compiled its own
     # Arguments of another signature run through jit instead.
     np.testing.assert_array_equal(program(jnp.ones((4, 2)), y), [12.0, 12.0])

@@ -180,7 +180,7 @@ def test_one_compiled_program_serves_other_bodies():
     assert leaves_equal(want, got)
     for _ in range(2):
         want, _ = chunk(want, models_r, bodies_r)
-    got, _ = pop.chunk(*pop.chunk(got, models_r, bodies_r)[:1], models_r, bodies_r)
+        got, _ = pop.chunk(got, models_r, bodies_r)
     assert leaves_equal(want.params, got.params) and leaves_equal(want.ring, got.ring)
     assert fresh.run_chunk._cache_size() == 0
     # ppo.train finds the program by its configuration, not by the bodies.
