@@ -25,12 +25,12 @@
 # raised on a later call, which extends the finished group. To continue or
 # publish on another machine, move a `spacemod pack RUNS COPY` copy (about
 # 1-2 MB a paper-scale run instead of some 80) and give it as RUNS.
-# One GPU: on an H200 the group (192 bodies a generation) took about
-# 36 min at the old split of 256 envs x 8 steps: generation 0, which
-# compiles, 154 s, then 39-43 s a generation (about 32 s of training, 4-5 s
-# compiling the bodies' models on the host, 3 s writing policies; each run's
-# timings.jsonl). A resumed group compiles again in its first generation,
-# about 80 s. The default 512 x 4 has not timed the group yet.
+# One GPU: on an H100 the group (192 bodies a generation) takes about
+# 31 min: generation 0, which compiles, about 110 s, then 34-36 s a
+# generation (31 s of training, 1 s compiling the bodies' models on the
+# host, 1.4 s writing policies; each run's timings.jsonl). At the old split
+# of 256 envs x 8 steps it took 36 min on an H200. A resumed group compiles
+# again in its first generation, about 80 s.
 set -euo pipefail
 
 runs=${1:-runs/paper}
