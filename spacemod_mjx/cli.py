@@ -264,6 +264,9 @@ class Evolve:
         best = evolve.best_index(state.scores.fitness)
         print(f"done: best fitness {state.scores.fitness[best]:.1f} (id {int(state.ids[best])}); "
               f"{out}/best/genome.json and {out}/best/robot.xml")
+        warning = evolve.best_never_caught(state, cfg)
+        if warning:
+            print(warning)
         return 0
 
 

@@ -528,6 +528,24 @@ def best_index(f: np.ndarray) -> int:
     return int(np.argmax(np.where(np.isfinite(f), f, -np.inf)))
 
 
+def best_never_caught(state: State, cfg: EvolveConfig) -> str | None:
+    """A warning for the user when the run's best body never caught the
+    evader while it trained (its success rate 0 or undefined), saying why it
+    ranks first where the reason is the free ending of a spent episode;
+    None when it did catch."""
+    ident = int(state.ids[best_index(state.scores.fitness)])
+    rec = next((r for r in reversed(state.records) if r["id"] == ident), None)
+    if rec is None or (rec["success_rate"] or 0.0) > 0.0:
+        return None
+    line = f"warning: the best body (id {ident}) never caught the evader while it trained"
+    empty = all(m["type"] != "energy" for m in rec["genome"]["modules"])
+    if empty and cfg.task.end_when_spent and not cfg.task.spent_end_needs_fuel:
+        line += ("; it has no energy module, so its tank is empty from the start and its episodes end, "
+                 "without a penalty, once the range opens (docs/task.md, 'fuel out'; "
+                 "--task.spent-end-needs-fuel makes such a body drift to the time limit instead)")
+    return line
+
+
 def best_and_mean(f: np.ndarray) -> tuple[float, float]:
     """Best and mean of the finite fitnesses in ``f`` [N] (NaN, NaN if none)."""
     f = f[np.isfinite(f)]

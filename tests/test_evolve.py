@@ -7,6 +7,7 @@ import signal
 import subprocess
 import sys
 import time
+import types
 
 import numpy as np
 import pytest
@@ -96,6 +97,24 @@ def test_runs_differing_in_seed_or_env_share_their_breeding_programs():
     assert evolve._replace_fn(other) is evolve._replace_fn(CFG)
     assert evolve._propose_fn(dataclasses.replace(CFG, algo="ga")) is not evolve._propose_fn(CFG)
     assert evolve._propose_fn(dataclasses.replace(CFG, children=2)) is not evolve._propose_fn(CFG)
+
+
+def test_a_best_body_that_never_caught_is_named_with_its_reason():
+    empty = {"modules": [{"type": "control"}, {"type": "auxiliary", "parent": 0, "face": "+x"}]}
+    fuelled = {"modules": [{"type": "control"}, {"type": "energy", "parent": 0, "face": "+x"}]}
+
+    def state(best_success, genome):
+        recs = [{"id": 0, "success_rate": 0.9, "genome": fuelled},
+                {"id": 1, "success_rate": best_success, "genome": genome}]
+        return evolve.State(generation=0, next_id=2, ids=np.array([0, 1]), population=None,
+                            scores=types.SimpleNamespace(fitness=np.array([1.0, 2.0])), records=recs)
+
+    warning = evolve.best_never_caught(state(0.0, empty), CFG)
+    assert "id 1" in warning and "no energy module" in warning and "--task.spent-end-needs-fuel" in warning
+    drifts = dataclasses.replace(CFG, task=dataclasses.replace(CFG.task, spent_end_needs_fuel=True))
+    assert "no energy module" not in evolve.best_never_caught(state(0.0, empty), drifts)
+    assert "no energy module" not in evolve.best_never_caught(state(None, fuelled), CFG)
+    assert evolve.best_never_caught(state(0.25, empty), CFG) is None
 
 
 def test_same_seed_same_records(tmp_path):
