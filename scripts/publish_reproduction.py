@@ -22,7 +22,10 @@ Writes, per environment E:
 and, over all sweeps:
     trajectories.png    one row per environment, in the order the sweeps are
                         given: that run's first and final best body flying
-                        one episode from the same start (Fig. 8)
+                        one episode from the same start (Fig. 8); --seed
+                        picks the episode, and --capturing N the first of N
+                        from it in which the final best body captures, as the
+                        paper's figure shows a capture (the title says which)
     summary.json        {E: {algo: {...}}} merged over the sweeps
     comparison.md       each sweep's table beside the paper's figures, and
                         whether the algorithms rank as in the paper
@@ -49,9 +52,24 @@ def copy_body(best: Path, dest: Path) -> None:
     tmp.rename(dest)
 
 
-def publish(sweep_dir: Path, out: Path, seed: int) -> tuple[str, dict, str, Path | None]:
+def trajectory_seed(run: report.Run, seed: int, capturing: int) -> tuple[int, str]:
+    """The episode seed of the trajectory figure, and its row's title. With
+    ``capturing`` > 0, the first of the seeds seed .. seed + capturing - 1 in
+    which the run's final best body captures, where one does."""
+    policy = run.policy_dir(run.best())
+    if capturing <= 0 or policy is None:
+        return seed, f"{run.cfg.env}, episode seed {seed}"
+    last = seed + capturing - 1
+    found = report.first_capture(report.episodes(policy), range(seed, last + 1))
+    if found is None:
+        return seed, f"{run.cfg.env}, episode seed {seed} (the final best captures in none of seeds {seed}-{last})"
+    return found, f"{run.cfg.env}, episode seed {found} (the first from {seed} in which the final best captures)"
+
+
+def publish(sweep_dir: Path, out: Path, seed: int, capturing: int = 0) -> tuple[str, dict, str, Path | None, str]:
     """Copy one sweep's figures into ``out``; returns (env, its summary entry,
-    its comparison with the paper, the saved trajectories of its best run or None)."""
+    its comparison with the paper, the saved trajectories of its best run or
+    None, their title)."""
     base, algos, seeds = sweep.load(sweep_dir)
     env = base.env
     path = sweep_dir / "summary.json"
@@ -68,11 +86,12 @@ def publish(sweep_dir: Path, out: Path, seed: int) -> tuple[str, dict, str, Path
             copy_body(sweep_dir / name / "best", out / "best" / f"{env}_{name}")
     best = summary[algos[0]].get("best_run") or sweep.run_name(algos[0], seeds[0])
     run = report.load(sweep_dir / best)
+    seed, title = trajectory_seed(run, seed, capturing)
     report.report(run, seed=seed, log=lambda line: print(f"{env}: {line}"))
     shutil.copyfile(run.path / "plots" / "gallery.png", out / f"gallery_{env}.png")
     tracks = run.path / "plots" / "trajectories.npz"
     return (env, summary, sweep.comparison(sweep_dir, base, algos, seeds, {env: summary}),
-            tracks if tracks.is_file() else None)
+            tracks if tracks.is_file() else None, title)
 
 
 def main(argv=None) -> int:
@@ -80,6 +99,9 @@ def main(argv=None) -> int:
     p.add_argument("sweeps", type=Path, nargs="+", help="finished sweep directories")
     p.add_argument("--out", type=Path, default=Path("results"))
     p.add_argument("--seed", type=int, default=0, help="episode seed of the trajectory figures")
+    p.add_argument("--capturing", type=int, default=0, metavar="N",
+                   help="fly, per environment, the first of the N episode seeds from --seed in which the "
+                        "final best body captures (the figure's title says so); 0: --seed itself")
     args = p.parse_args(argv)
     args.out.mkdir(parents=True, exist_ok=True)
     merged, sections, rows = {}, [], []
@@ -88,13 +110,13 @@ def main(argv=None) -> int:
         for s in args.sweeps:
             dirs += [part.out for part in sweep.load_group(s)] if sweep.is_group(s) else [s]
         for s in dirs:
-            env, entry, section, tracks = publish(s, args.out, args.seed)
+            env, entry, section, tracks, title = publish(s, args.out, args.seed, args.capturing)
             if env in merged:
                 raise evolve.RunError(f"{s}: a second sweep on {env}")
             merged[env] = entry
             sections.append(section)
             if tracks is not None:
-                rows.append((f"{env}, episode seed {args.seed}", report.load_tracks(tracks)))
+                rows.append((title, report.load_tracks(tracks)))
     except evolve.RunError as e:
         print(f"publish_reproduction: error: {e}", file=sys.stderr)
         return 2

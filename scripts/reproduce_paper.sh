@@ -46,4 +46,7 @@ else
     spacemod sweep --preset "$preset" --env meenv --algos ega ga random --also feenv:ega --seeds 0 1 2 \
         --generations "$generations" --out "$runs" "${limit[@]}" "${flags[@]}"
 fi
-python scripts/publish_reproduction.py "$runs/feenv" "$runs/meenv" --out "$out"
+# The trajectory figure (the paper's Fig. 8 shows captures) flies the first
+# of episode seeds 0-15 in which each final best body captures; its title
+# names the seed and says it was chosen so.
+python scripts/publish_reproduction.py "$runs/feenv" "$runs/meenv" --out "$out" --capturing 16

@@ -15,6 +15,7 @@ import contextlib
 import dataclasses
 import warnings
 from pathlib import Path
+from typing import Callable
 
 import jax
 import jax.numpy as jnp
@@ -53,6 +54,12 @@ class Track:
 
 def track(env, control, key) -> Track:
     """Run one episode of ``env`` under ``control(state) -> action [3]`` up to its end."""
+    return tracker(env, control)(key)
+
+
+def tracker(env, control) -> Callable[[jax.Array], Track]:
+    """:func:`track` as a function of the key alone, compiled once for every
+    episode it flies."""
     phys = env.phys
 
     def one(s, _):
@@ -74,12 +81,15 @@ def track(env, control, key) -> Track:
     # The reset inside the program: run eagerly, its MJX pass compiled op by
     # op, hundreds of small programs (a report of the test run took 37 s
     # that way, 17 s this way, on a 2-core CPU under a profiler).
-    _, rows = jax.jit(lambda k: jax.lax.scan(one, env.reset(k), None, length=env.task.episode_steps))(key)
-    q, rel, p, e, u, t, dist, fuel, success, done = (np.asarray(x) for x in rows)
-    end = int(np.argmax(done > 0)) + 1 if (done > 0).any() else len(done)
-    return Track(q=q[:end], rel=rel[:end], pursuer=p[:end], evader=e[:end], throttle=u[:end], time=t[:end],
-                 distance=dist[:end], fuel=fuel[:end], success=bool(success[:end].max() > 0),
-                 tank=float(env.body.impulse_budget) / (phys.specific_impulse * orbit.G0))
+    rollout = jax.jit(lambda k: jax.lax.scan(one, env.reset(k), None, length=env.task.episode_steps)[1])
+
+    def fly(key) -> Track:
+        q, rel, p, e, u, t, dist, fuel, success, done = (np.asarray(x) for x in rollout(key))
+        end = int(np.argmax(done > 0)) + 1 if (done > 0).any() else len(done)
+        return Track(q=q[:end], rel=rel[:end], pursuer=p[:end], evader=e[:end], throttle=u[:end], time=t[:end],
+                     distance=dist[:end], fuel=fuel[:end], success=bool(success[:end].max() > 0),
+                     tank=float(env.body.impulse_budget) / (phys.specific_impulse * orbit.G0))
+    return fly
 
 
 def reference_control(env):

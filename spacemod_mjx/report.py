@@ -24,7 +24,7 @@ import html
 import json
 import warnings
 from pathlib import Path
-from typing import Callable
+from typing import Callable, Iterable
 
 import numpy as np
 
@@ -158,8 +158,9 @@ def plot_bodies(bodies: list[tuple[str, dict]], cfg: MorphologyConfig, path) -> 
     save_figure(fig, path)
 
 
-def episode(policy_dir: Path, seed: int):
-    """One episode of a trained policy on its own body and env: render.Track."""
+def episodes(policy_dir: Path) -> Callable[[int], object]:
+    """seed -> one episode (render.Track) of a trained policy on its own body
+    and env, compiled once for all the seeds it flies."""
     import jax
 
     from spacemod_mjx import policy_io, render
@@ -167,7 +168,19 @@ def episode(policy_dir: Path, seed: int):
 
     g, configs, act = policy_io.load_policy(policy_dir)
     env = pursuit.for_genome(configs["env"], g, configs["task"], configs["physics"], configs["morphology"])
-    return render.track(env, lambda s: act(s.obs), jax.random.PRNGKey(seed))
+    fly = render.tracker(env, lambda s: act(s.obs))
+    return lambda seed: fly(jax.random.PRNGKey(seed))
+
+
+def episode(policy_dir: Path, seed: int):
+    """One episode of a trained policy on its own body and env: render.Track."""
+    return episodes(policy_dir)(seed)
+
+
+def first_capture(fly: Callable[[int], object], seeds: Iterable[int]) -> int | None:
+    """The first of ``seeds`` whose episode ``fly(seed)`` (a render.Track)
+    captures the evader in; None if none does."""
+    return next((s for s in seeds if fly(s).success), None)
 
 
 def save_tracks(tracks: list[tuple[str, object]], path) -> None:

@@ -1,7 +1,10 @@
 """spacemod report: every figure from a run directory, and one offline page."""
 
 import dataclasses
+import importlib.util
 import re
+import types
+from pathlib import Path
 
 import jax
 import numpy as np
@@ -90,6 +93,31 @@ def test_trajectory_starts_where_the_task_starts(reported):
     assert abs(d0 - np.linalg.norm(tr.rel[0])) < 1.0          # the same geometry two ways
     assert 40e3 < d0 < 60e3                                   # d_p = 50 km, after one step
     assert np.all(np.linalg.norm(tr.evader, axis=-1) < 1e6)   # relative to the nearby reference point
+
+
+def test_trajectory_seed_is_the_first_in_which_the_final_best_captures(reported, monkeypatch):
+    run, _ = reported
+    fly = report.episodes(run.policy_dir(run.best()))
+    np.testing.assert_array_equal(fly(0).pursuer, report.episode(run.policy_dir(run.best()), 0).pursuer)
+    flown = []
+
+    def fake(seed):
+        flown.append(seed)
+        return types.SimpleNamespace(success=seed in (5, 7))
+    assert report.first_capture(fake, range(3, 9)) == 5 and flown == [3, 4, 5]
+    assert report.first_capture(fake, range(3)) is None
+
+    path = Path(__file__).resolve().parents[1] / "scripts" / "publish_reproduction.py"
+    spec = importlib.util.spec_from_file_location("publish_reproduction", path)
+    publish = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(publish)
+    env = run.cfg.env
+    assert publish.trajectory_seed(run, 4, 0) == (4, f"{env}, episode seed 4")
+    monkeypatch.setattr(report, "episodes", lambda policy: fake)
+    assert publish.trajectory_seed(run, 4, 3) == (5, f"{env}, episode seed 5 (the first from 4 in which the final "
+                                                     "best captures)")
+    assert publish.trajectory_seed(run, 0, 3) == (0, f"{env}, episode seed 0 (the final best captures in none of "
+                                                     "seeds 0-2)")
 
 
 def test_frameworks_figure_groups_seeds(tmp_path):
