@@ -537,13 +537,14 @@ def best_never_caught(state: State, cfg: EvolveConfig) -> str | None:
     rec = next((r for r in reversed(state.records) if r["id"] == ident), None)
     if rec is None or (rec["success_rate"] or 0.0) > 0.0:
         return None
-    line = f"warning: the best body (id {ident}) never caught the evader while it trained"
+    line = f"the best body (id {ident}) never caught the evader while it trained"
     empty = all(m["type"] != "energy" for m in rec["genome"]["modules"])
     if empty and cfg.task.end_when_spent and not cfg.task.spent_end_needs_fuel:
-        line += ("; it has no energy module, so its tank is empty from the start and its episodes end, "
-                 "without a penalty, once the range opens (docs/task.md, 'fuel out'; "
-                 "--task.spent-end-needs-fuel makes such a body drift to the time limit instead)")
-    return line
+        return (f"warning: {line}; it has no energy module, so its tank is empty from the start and its "
+                "episodes end, without a penalty, once the range opens (docs/task.md, 'fuel out'; "
+                "--task.spent-end-needs-fuel makes such a body drift to the time limit instead)")
+    # A short run (the smoke preset) is not expected to catch: a note, not a warning.
+    return f"note: {line}"
 
 
 def best_and_mean(f: np.ndarray) -> tuple[float, float]:

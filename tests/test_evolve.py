@@ -110,10 +110,12 @@ def test_a_best_body_that_never_caught_is_named_with_its_reason():
                             scores=types.SimpleNamespace(fitness=np.array([1.0, 2.0])), records=recs)
 
     warning = evolve.best_never_caught(state(0.0, empty), CFG)
-    assert "id 1" in warning and "no energy module" in warning and "--task.spent-end-needs-fuel" in warning
+    assert warning.startswith("warning: the best body (id 1) never caught")
+    assert "no energy module" in warning and "--task.spent-end-needs-fuel" in warning
     drifts = dataclasses.replace(CFG, task=dataclasses.replace(CFG.task, spent_end_needs_fuel=True))
-    assert "no energy module" not in evolve.best_never_caught(state(0.0, empty), drifts)
-    assert "no energy module" not in evolve.best_never_caught(state(None, fuelled), CFG)
+    assert evolve.best_never_caught(state(0.0, empty), drifts) == \
+        "note: the best body (id 1) never caught the evader while it trained"
+    assert evolve.best_never_caught(state(None, fuelled), CFG).startswith("note: ")
     assert evolve.best_never_caught(state(0.25, empty), CFG) is None
 
 
