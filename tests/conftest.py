@@ -58,6 +58,16 @@ def member(pop, i):
     return jax.tree_util.tree_map(lambda x: x[i], pop)
 
 
+def load_script(name: str):
+    """scripts/<name>.py imported as a module (the scripts are no package)."""
+    import importlib.util
+
+    spec = importlib.util.spec_from_file_location(name, ROOT / "scripts" / f"{name}.py")
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module
+
+
 @pytest.fixture(scope="session")
 def fig1_path():
     return GENOMES / "paper_fig1.json"

@@ -13,7 +13,7 @@ import pytest
 from spacemod_mjx import benchmarks, genome_json
 from spacemod_mjx.cli import main
 
-from conftest import GENOMES
+from conftest import GENOMES, load_script
 
 
 def test_validate_prints_summary(capsys):
@@ -104,12 +104,7 @@ def test_episode_anatomy_splits_the_return_into_its_terms():
     """The per-group return terms of scripts/episode_anatomy.py add up to the
     return over each episode's own steps, and the end miss is read after its
     last step: two episodes of 4 steps, one captured in its second step."""
-    import importlib.util
-
-    path = Path(__file__).resolve().parents[1] / "scripts" / "episode_anatomy.py"
-    spec = importlib.util.spec_from_file_location("episode_anatomy", path)
-    anatomy = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(anatomy)
+    anatomy = load_script("episode_anatomy")
     rows = lambda a, b: np.array([a, b], np.float64)
     r = {"alive": rows([1, 1, 0, 0], [1, 1, 1, 1]), "success": rows([0, 1, 0, 0], [0, 0, 0, 0]),
          "reward": rows([1, 110, 99, 99], [-1, -2, -3, -4]), "bonus": rows([0, 100, 50, 50], [0, 0, 0, 0]),

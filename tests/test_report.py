@@ -1,10 +1,8 @@
 """spacemod report: every figure from a run directory, and one offline page."""
 
 import dataclasses
-import importlib.util
 import re
 import types
-from pathlib import Path
 
 import jax
 import numpy as np
@@ -12,6 +10,8 @@ import pytest
 
 from spacemod_mjx import evolve, genome_json, policy_io, ppo, report
 from spacemod_mjx.cli import main
+
+from conftest import load_script
 
 CFG = evolve.EvolveConfig(algo="ega", env="feenv", population=6, children=4, generations=4, n_init=6, seed=3)
 
@@ -107,10 +107,7 @@ def test_trajectory_seed_is_the_first_in_which_the_final_best_captures(reported,
     assert report.first_capture(fake, range(3, 9)) == 5 and flown == [3, 4, 5]
     assert report.first_capture(fake, range(3)) is None
 
-    path = Path(__file__).resolve().parents[1] / "scripts" / "publish_reproduction.py"
-    spec = importlib.util.spec_from_file_location("publish_reproduction", path)
-    publish = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(publish)
+    publish = load_script("publish_reproduction")
     env = run.cfg.env
     assert publish.trajectory_seed(run, 4, 0) == (4, f"{env}, episode seed 4")
     monkeypatch.setattr(report, "episodes", lambda policy: fake)

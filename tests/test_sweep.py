@@ -9,6 +9,8 @@ import pytest
 from spacemod_mjx import evolve, sweep
 from spacemod_mjx.cli import main
 
+from conftest import load_script
+
 BASE = evolve.EvolveConfig(algo="ega", env="feenv", population=8, children=4, generations=2, n_init=6)
 ALGOS, SEEDS = ("ega", "random"), (1, 2)
 
@@ -322,13 +324,7 @@ def _finished_group(out):
 
 
 def test_publish_reproduction_merges_finished_sweeps(tmp_path, capsys):
-    import importlib.util
-    from pathlib import Path
-
-    path = Path(__file__).resolve().parents[1] / "scripts" / "publish_reproduction.py"
-    spec = importlib.util.spec_from_file_location("publish_reproduction", path)
-    publish = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(publish)
+    publish = load_script("publish_reproduction")
     group = tmp_path / "group"
     _finished_group(group)
     fe, me = group / "feenv", group / "meenv"
