@@ -678,9 +678,10 @@ def generations(cfg: EvolveConfig, out, resume: bool = False, log: Callable[[str
         pop, ok = _initial_fn(cfg.population, cfg.n_init, cfg.genome)(key)
         if not bool(np.all(np.asarray(ok))):
             raise RunError("could not draw a valid initial population")
-        genomes = _unstack(jax.tree_util.tree_map(np.asarray, pop))
+        host = jax.tree_util.tree_map(np.asarray, pop)
+        genomes = _unstack(host)
         if cfg.generations > 0 and _breeds_ahead():
-            _breed_ahead(cfg, propose, replace, jax.tree_util.tree_map(np.asarray, pop))
+            _breed_ahead(cfg, propose, replace, host)
         ids = np.arange(cfg.population)
         log(f"generation 0/{cfg.generations}: training individuals {ids[0]}-{ids[-1]} at once")
         ev = yield from _evaluate(genomes, ids, cfg.seed * 1_000_003, cfg, cache, policies)
@@ -708,8 +709,8 @@ def generations(cfg: EvolveConfig, out, resume: bool = False, log: Callable[[str
         kid_scores, metrics = _score(kid_genomes, ev, cfg)
         _log_individuals(log, g, kid_ids, kid_scores, ev)
         parent_ids = np.where(np.asarray(parents) >= 0, state.ids[np.clip(np.asarray(parents), 0, None)], -1)
-        kid_scores = jax.tree_util.tree_map(jnp.asarray, kid_scores)
-        new_pop, new_scores, kept = ahead.call(replace, pop, scores, kids, kid_scores)
+        new_pop, new_scores, kept = ahead.call(replace, pop, scores, kids,
+                                               jax.tree_util.tree_map(jnp.asarray, kid_scores))
         pool_ids = np.concatenate([state.ids, kid_ids])
         state = State(
             generation=g, next_id=state.next_id + cfg.children, ids=pool_ids[np.asarray(kept)],
@@ -742,11 +743,11 @@ def _breed_ahead(cfg: EvolveConfig, propose, replace, population) -> None:
     def scores(n):
         return outer_loop.Scores(jnp.zeros((n,), jnp.float32), jnp.zeros((n, 4), jnp.float32))
     key = generation_key(cfg.seed, 1)
-    pop = jax.tree_util.tree_map(jnp.asarray, population)
+    pop, pop_scores = jax.tree_util.tree_map(jnp.asarray, population), scores(cfg.population)
     # Traced here first, so that the compiling thread reuses the trace.
-    kids = jax.eval_shape(propose, key, pop, scores(cfg.population))[0]
-    ahead.start(propose, key, pop, scores(cfg.population))
-    ahead.start(replace, pop, scores(cfg.population), ahead.placed(kids), scores(cfg.children))
+    kids = jax.eval_shape(propose, key, pop, pop_scores)[0]
+    ahead.start(propose, key, pop, pop_scores)
+    ahead.start(replace, pop, pop_scores, ahead.placed(kids), scores(cfg.children))
 
 
 def _log_individuals(log, generation: int, ids, scores, ev: Evaluation) -> None:
