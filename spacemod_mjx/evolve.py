@@ -48,8 +48,10 @@ from spacemod_mjx import genome_json
 from spacemod_mjx.config import EvolveConfig, GenomeConfig, MorphologyConfig, from_dict, preset  # noqa: F401 (re-exported)
 from spacemod_mjx.io import atomic_write, atomic_write_text, claim_unused_dir, save_figure
 
-RUN_FORMAT = "spacemod-run/6"  # /6: timings.jsonl holds the wall times, no longer the records
-READABLE_FORMATS = (RUN_FORMAT, "spacemod-run/5")
+# /7: a record's success_rate and fuel_used are of the same last 100 episodes as its F, no longer of
+# its last update's; /6: timings.jsonl holds the wall times, no longer the records
+RUN_FORMAT = "spacemod-run/7"
+READABLE_FORMATS = (RUN_FORMAT, "spacemod-run/6", "spacemod-run/5")
 """Run formats whose results this version reads (spacemod report): /5 records only have one key more."""
 
 REDRAW_EVERY_S = 60.0
@@ -154,7 +156,6 @@ def ppo_evaluator(cfg: EvolveConfig, log: Callable[[str], None] = print):
 
     configs = {"ppo": cfg.ppo, "task": cfg.task, "physics": cfg.physics, "morphology": cfg.morphology,
                "genome": cfg.genome}
-    last = lambda a: np.array([row[np.isfinite(row)][-1] if np.isfinite(row).any() else np.nan for row in a])
 
     def many(requests: Sequence[tuple[int, Sequence[G.Genome]]], envs: Sequence[str] | None = None) -> list[Evaluation]:
         envs = [cfg.env] * len(requests) if envs is None else list(envs)
@@ -162,13 +163,12 @@ def ppo_evaluator(cfg: EvolveConfig, log: Callable[[str], None] = print):
         names = [e for e, (_, gs) in zip(envs, requests) for _ in gs]
         keys = jnp.concatenate([ppo.member_keys(seed, len(gs)) for seed, gs in requests])
         r = ppo.train(keys, genomes, names, cfg.ppo, cfg.task, cfg.physics, cfg.morphology, log=log, shard=True)
-        success, fuel = last(r.curves["success_rate"]), last(r.curves["fuel_used"])
         host = functools.cache(lambda: jax.device_get(r.members))   # once, for every request's save
         out, start = [], 0
         for _, gs in requests:
             part = slice(start, start + len(gs))
-            out.append(Evaluation(F=np.asarray(r.F[part], np.float64), success_rate=success[part],
-                                  fuel_used=fuel[part], train_seconds=np.full(len(gs), r.wall / len(genomes)),
+            out.append(Evaluation(F=np.asarray(r.F[part], np.float64), success_rate=r.success_rate[part],
+                                  fuel_used=r.fuel_used[part], train_seconds=np.full(len(gs), r.wall / len(genomes)),
                                   setup_seconds=np.full(len(gs), r.setup / len(genomes)),
                                   save=functools.partial(save, r, host, genomes, names, start),
                                   failed=np.asarray(r.failed[part], bool)))
@@ -529,15 +529,18 @@ def best_index(f: np.ndarray) -> int:
 
 
 def best_never_caught(state: State, cfg: EvolveConfig) -> str | None:
-    """A warning for the user when the run's best body never caught the
-    evader while it trained (its success rate 0 or undefined), saying why it
+    """A warning for the user when the run's best body caught the evader in
+    none of its last training episodes, those its F averages (its success
+    rate 0 or undefined), saying why it
     ranks first where the reason is the free ending of a spent episode;
     None when it did catch."""
     ident = int(state.ids[best_index(state.scores.fitness)])
     rec = next((r for r in reversed(state.records) if r["id"] == ident), None)
     if rec is None or (rec["success_rate"] or 0.0) > 0.0:
         return None
-    line = f"the best body (id {ident}) never caught the evader while it trained"
+    from spacemod_mjx.ppo import RING
+
+    line = f"the best body (id {ident}) caught the evader in none of its last {RING} training episodes"
     empty = all(m["type"] != "energy" for m in rec["genome"]["modules"])
     if empty and cfg.task.end_when_spent and not cfg.task.spent_end_needs_fuel:
         return (f"warning: {line}; it has no energy module, so its tank is empty from the start and its "

@@ -207,8 +207,9 @@ class _Batched(Env):
 class Member:
     """The whole training state of one member (leading axis P when batched).
 
-    ring: [RING] returns of the last finished episodes, written at ring_head;
-    ring_count: how many were ever written (F uses min(ring_count, RING)).
+    ring: the last RING finished episodes (:class:`Ended`, each field
+    [RING]), written at ring_head; ring_count: how many were ever written
+    (their means use min(ring_count, RING)).
     """
 
     key: jax.Array
@@ -216,7 +217,7 @@ class Member:
     opt_state: Any
     normalizer: Any
     env_state: State         # [N]
-    ring: jax.Array
+    ring: "Ended"
     ring_head: jax.Array
     ring_count: jax.Array
     failed: jax.Array        # bool
@@ -235,23 +236,47 @@ class Curve:
     loss: jax.Array
 
 
-def fitness(m: Member):
-    """F: mean return of the last RING finished episodes; NaN if failed or none finished. [] or [P]."""
+@flax.struct.dataclass
+class Ended:
+    """What a finished episode left: its return, whether it captured (1 or 0)
+    and the fuel it used (kg). Each field has the same shape."""
+
+    ret: jax.Array
+    success: jax.Array
+    fuel: jax.Array
+
+
+def ended_means(m: Member) -> Ended:
+    """Means over the last RING finished episodes; NaN if failed or none
+    finished. Each field [] or [P].
+
+    The success and fuel that a member reports come from the same episodes
+    as its F. The last update's episodes would not do: only the few that
+    ended in those unroll_length steps count, and when the time limit ends
+    the episodes of all envs in the same update, the next update's endings
+    are mostly captures."""
     filled = jnp.arange(RING) < m.ring_count[..., None]
     n = jnp.sum(filled, -1)
-    mean = jnp.sum(jnp.where(filled, m.ring, 0.0), -1) / jnp.maximum(n, 1)
-    return jnp.where(m.failed | (n == 0), jnp.nan, mean)
+    mean = lambda x: jnp.where(m.failed | (n == 0), jnp.nan,
+                               jnp.sum(jnp.where(filled, x, 0.0), -1) / jnp.maximum(n, 1))
+    return jax.tree_util.tree_map(mean, m.ring)
+
+
+def fitness(m: Member):
+    """F: mean return of the last RING finished episodes; NaN if failed or none finished. [] or [P]."""
+    return ended_means(m).ret
 
 
 def _push_ring(ring, head, count, values, mask):
-    """Append values[mask] (in order) to the ring; only the last RING of them can survive."""
+    """Append values[mask] (in order) to the ring; only the last RING of them
+    can survive. ``ring`` [RING] and ``values`` (mask's shape) may be
+    matching pytrees, written at the same places."""
     mask = mask.reshape(-1)
-    values = values.reshape(-1)
     rank = jnp.cumsum(mask) - 1                      # position among this batch's finished episodes
     n = jnp.sum(mask)
     keep = mask & (rank >= n - RING)                 # older ones would be overwritten anyway
     idx = jnp.where(keep, (head + rank) % RING, RING)   # RING is out of range: dropped
-    ring = ring.at[idx].set(values, mode="drop")
+    ring = jax.tree_util.tree_map(lambda r, v: r.at[idx].set(v.reshape(-1), mode="drop"), ring, values)
     return ring, (head + n) % RING, count + n
 
 
@@ -282,7 +307,7 @@ def member_fns(env: pursuit.PursuitEnv, cfg: PPOConfig) -> "MemberFns":
         params, norm = init_params(k_net, nets, env.observation_size)
         env_state = envs_for(model, body).reset(jax.random.split(k_env, cfg.num_envs))
         return Member(key=k_loop, params=params, opt_state=optimizer.init(params), normalizer=norm,
-                      env_state=env_state, ring=jnp.zeros(RING, jnp.float32),
+                      env_state=env_state, ring=Ended(*[jnp.zeros(RING, jnp.float32)] * 3),
                       ring_head=jnp.zeros((), jnp.int32), ring_count=jnp.zeros((), jnp.int32),
                       failed=jnp.zeros((), bool), env_steps=jnp.zeros((), jnp.int32))
 
@@ -329,7 +354,8 @@ def member_fns(env: pursuit.PursuitEnv, cfg: PPOConfig) -> "MemberFns":
         # Finished episodes of this update, in time order.
         ended = (1.0 - data.discount) > 0                                          # [T, N]
         ex = data.extras["state_extras"]
-        ring, head, count = _push_ring(m.ring, m.ring_head, m.ring_count, ex["ended_return"], ended)
+        ring, head, count = _push_ring(m.ring, m.ring_head, m.ring_count,
+                                       Ended(ex["ended_return"], ex["ended_success"], ex["ended_fuel"]), ended)
         new = Member(key=key, params=params, opt_state=opt_state, normalizer=norm, env_state=env_state,
                      ring=ring, ring_head=head, ring_count=count, failed=~ok,
                      env_steps=m.env_steps + cfg.steps_per_update)
@@ -629,7 +655,8 @@ class Result:
     host when several processes share the population),
     curves (dict of [P, updates] numpy arrays), F [P], failed [P], wall seconds
     (initialisation and training), setup seconds (compiling the bodies' models
-    on the host, before them)."""
+    on the host, before them), and the success rate and fuel (kg) [P] of the
+    same last RING finished episodes as F (NaN where F is)."""
 
     members: Member
     curves: dict
@@ -637,6 +664,8 @@ class Result:
     failed: np.ndarray
     wall: float
     setup: float = 0.0
+    success_rate: np.ndarray | None = None
+    fuel_used: np.ndarray | None = None
 
 
 def train(key_seed, genomes: Sequence, env_name, cfg: PPOConfig, task, phys, morph,
@@ -700,22 +729,21 @@ def train(key_seed, genomes: Sequence, env_name, cfg: PPOConfig, task, phys, mor
         if log:
             dt = time.perf_counter() - t0
             sps = p * c.loss.shape[1] * cfg.steps_per_update / dt
-            with np.errstate(all="ignore"):
-                ret = np.nanmean(c.mean_return[:, -1]) if np.isfinite(c.mean_return[:, -1]).any() else np.nan
-                suc = np.nanmean(c.success_rate[:, -1]) if np.isfinite(c.success_rate[:, -1]).any() else np.nan
+            means = lambda x: np.nanmean(x) if np.isfinite(x).any() else np.nan
+            ret = means(c.mean_return[:, -1])
+            suc = means(cluster.to_host(ended_means(members).success)[:p])
             failed = int(cluster.to_host(members.failed)[:p].sum())
             log(f"update {done}/{total}  steps/member {done * cfg.steps_per_update}  {sps:,.0f} steps/s  "
-                f"return {ret:.1f}  success {suc:.2f}  F {np.nanmean(c.F[:, -1]) if np.isfinite(c.F[:, -1]).any() else float('nan'):.1f}"
-                f"  failed {failed}/{p}")
+                f"return {ret:.1f}  success {suc:.2f}  F {means(c.F[:, -1]):.1f}  failed {failed}/{p}")
     joined = {f.name: np.concatenate([getattr(c, f.name) for c in curves], axis=1)
               for f in dataclasses.fields(Curve)}
-    F = cluster.to_host(fitness(members))[:p]
+    last = jax.tree_util.tree_map(lambda x: np.asarray(x)[:p], cluster.to_host(ended_means(members)))
     if jax.process_count() > 1:      # the members are spread over processes: gather them here
         members = cluster.to_host(members)
     if pad:
         members = jax.tree_util.tree_map(lambda x: x[:p], members)
-    return Result(members=members, curves=joined, F=F, failed=cluster.to_host(members.failed),
-                  wall=time.perf_counter() - start, setup=setup)
+    return Result(members=members, curves=joined, F=last.ret, failed=cluster.to_host(members.failed),
+                  wall=time.perf_counter() - start, setup=setup, success_rate=last.success, fuel_used=last.fuel)
 
 
 def deterministic_policy(nets, normalizer, policy_params) -> Callable:

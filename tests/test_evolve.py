@@ -99,7 +99,7 @@ def test_runs_differing_in_seed_or_env_share_their_breeding_programs():
     assert evolve._propose_fn(dataclasses.replace(CFG, children=2)) is not evolve._propose_fn(CFG)
 
 
-def test_a_best_body_that_never_caught_is_named_with_its_reason():
+def test_a_best_body_that_did_not_catch_is_named_with_its_reason():
     empty = {"modules": [{"type": "control"}, {"type": "auxiliary", "parent": 0, "face": "+x"}]}
     fuelled = {"modules": [{"type": "control"}, {"type": "energy", "parent": 0, "face": "+x"}]}
 
@@ -110,11 +110,11 @@ def test_a_best_body_that_never_caught_is_named_with_its_reason():
                             scores=types.SimpleNamespace(fitness=np.array([1.0, 2.0])), records=recs)
 
     warning = evolve.best_never_caught(state(0.0, empty), CFG)
-    assert warning.startswith("warning: the best body (id 1) never caught")
+    assert warning.startswith("warning: the best body (id 1) caught the evader in none of its last 100 training")
     assert "no energy module" in warning and "--task.spent-end-needs-fuel" in warning
     drifts = dataclasses.replace(CFG, task=dataclasses.replace(CFG.task, spent_end_needs_fuel=True))
     assert evolve.best_never_caught(state(0.0, empty), drifts) == \
-        "note: the best body (id 1) never caught the evader while it trained"
+        "note: the best body (id 1) caught the evader in none of its last 100 training episodes"
     assert evolve.best_never_caught(state(None, fuelled), CFG).startswith("note: ")
     assert evolve.best_never_caught(state(0.25, empty), CFG) is None
 

@@ -90,6 +90,13 @@ def test_population_runs_and_reports_per_update(sharded_run):
     assert c.mean_return.shape == (4, CFG.updates_per_chunk) and c.F.shape == (4, CFG.updates_per_chunk)
     assert not np.asarray(m.failed).any()
     assert (np.asarray(m.env_steps) == CFG.updates_per_chunk * CFG.steps_per_update).all()
+    # What a member reports is of its last 100 finished episodes, as F is.
+    i = int(np.argmax(np.asarray(m.ring_count)))
+    ring, n = member(m.ring, i), min(int(np.asarray(m.ring_count)[i]), ppo.RING)
+    assert n > 0 and set(np.unique(ring.success[:n])) <= {0.0, 1.0}
+    means = jax.tree_util.tree_map(lambda x: float(np.asarray(x)[i]), ppo.ended_means(m))
+    assert means.ret == pytest.approx(np.mean(ring.ret[:n])) == float(np.asarray(ppo.fitness(m))[i])
+    assert means.fuel == pytest.approx(np.mean(ring.fuel[:n])) and means.success == np.mean(ring.success[:n])
     assert np.isfinite(c.loss).all()
     finite = np.isfinite(c.mean_return)
     assert finite.any() and np.isfinite(c.success_rate[finite]).all()
@@ -143,6 +150,9 @@ def test_a_short_chunk_runs_in_the_same_program():
                     TaskConfig(), PhysicsConfig(), MorphologyConfig(), log=None)
     assert ppo.compiled_programs() == built
     assert res.curves["loss"].shape == (4, 6) and np.isfinite(res.curves["loss"]).all()
+    means = ppo.ended_means(res.members)
+    for got, want in ((res.F, means.ret), (res.success_rate, means.success), (res.fuel_used, means.fuel)):
+        assert np.array_equal(got, np.asarray(want), equal_nan=True)
     with pytest.raises(ValueError, match="1 to 4 updates"):
         pop.chunk(m, models, bodies, 5)
 
@@ -201,6 +211,26 @@ def test_ring_buffer_keeps_the_last_100_in_order():
     assert np.array_equal(got, np.arange(0, 300, 3))
     ring2, _, _ = ppo._push_ring(ring, head, count, jnp.arange(450.0), jnp.ones(450, bool))
     assert np.array_equal(np.sort(np.asarray(ring2)), np.arange(350.0, 450.0))
+
+
+def test_success_and_fuel_are_of_the_same_last_100_episodes_as_f():
+    # 100 episodes that missed (return -300, 2 kg each), then an update in
+    # which a single episode ended, a capture (return 100, 0.5 kg): the
+    # member reports 1 capture in its last 100 episodes, not the 100 % of
+    # that update's only ending.
+    zeros = ppo.Ended(*[jnp.zeros(ppo.RING)] * 3)
+    missed = ppo.Ended(jnp.full((25, 4), -300.0), jnp.zeros((25, 4)), jnp.full((25, 4), 2.0))
+    ring, head, count = ppo._push_ring(zeros, jnp.int32(0), jnp.int32(0), missed, jnp.ones((25, 4), bool))
+    one = jnp.zeros((4, 8), bool).at[3, 5].set(True)
+    caught = ppo.Ended(jnp.full((4, 8), 100.0), jnp.ones((4, 8)), jnp.full((4, 8), 0.5))
+    ring, head, count = ppo._push_ring(ring, head, count, caught, one)
+    m = ppo.Member(key=None, params=None, opt_state=None, normalizer=None, env_state=None, ring=ring,
+                   ring_head=head, ring_count=count, failed=jnp.zeros((), bool), env_steps=jnp.int32(0))
+    means = ppo.ended_means(m)
+    assert float(means.success) == pytest.approx(0.01) and float(means.fuel) == pytest.approx(1.985)
+    assert float(ppo.fitness(m)) == pytest.approx(-296.0) == float(means.ret)
+    assert np.isnan(float(ppo.ended_means(m.replace(failed=jnp.ones((), bool))).success))
+    assert np.isnan(float(ppo.ended_means(m.replace(ring_count=jnp.int32(0))).fuel))
 
 
 class _Counter:
