@@ -30,7 +30,7 @@
 # generation (31 s of training, 1 s compiling the bodies' models on the
 # host, 1.4 s writing policies; each run's timings.jsonl). At the old split
 # of 256 envs x 8 steps it took 36 min on an H200. A resumed group compiles
-# again in its first generation, about 80 s.
+# again in its first generation, 80-110 s more than a steady one.
 set -euo pipefail
 
 runs=${1:-runs/paper}

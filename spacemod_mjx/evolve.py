@@ -531,9 +531,8 @@ def best_index(f: np.ndarray) -> int:
 def best_never_caught(state: State, cfg: EvolveConfig) -> str | None:
     """A warning for the user when the run's best body caught the evader in
     none of its last training episodes, those its F averages (its success
-    rate 0 or undefined), saying why it
-    ranks first where the reason is the free ending of a spent episode;
-    None when it did catch."""
+    rate 0 or undefined), saying why it ranks first where the reason is the
+    free ending of a spent episode; None when it did catch."""
     ident = int(state.ids[best_index(state.scores.fitness)])
     rec = next((r for r in reversed(state.records) if r["id"] == ident), None)
     if rec is None or (rec["success_rate"] or 0.0) > 0.0:
