@@ -40,7 +40,7 @@ def generations(runs: Path) -> tuple[dict[int, list], object]:
         for line in path.read_text().splitlines():
             record = json.loads(line)
             genomes[record["generation"]].append(genome_json.from_json(record["genome"]))
-    return genomes, evolve.load_config(files[0].parent)
+    return genomes, evolve.load_config(files[0].parent, evolve.READABLE_FORMATS)
 
 
 def random_bodies(n: int) -> None:
