@@ -252,9 +252,10 @@ def ended_means(m: Member) -> Ended:
 
     The success and fuel that a member reports come from the same episodes
     as its F. The last update's episodes would not do: only the few that
-    ended in those unroll_length steps count, and when the time limit ends
-    the episodes of all envs in the same update, the next update's endings
-    are mostly captures."""
+    ended in those unroll_length steps count, and when the time limit has
+    just ended the episodes of every env that never ended early, the next
+    update's endings are only those of envs that did, often by a capture
+    (records of success 1.0 with F -416 came of that)."""
     filled = jnp.arange(RING) < m.ring_count[..., None]
     n = jnp.sum(filled, -1)
     mean = lambda x: jnp.where(m.failed | (n == 0), jnp.nan,
