@@ -125,7 +125,9 @@ def main(argv=None) -> int:
     atomic_write_text(args.out / "summary.json", json.dumps(merged, indent=1, sort_keys=True) + "\n")
     atomic_write_text(args.out / "comparison.md",
                       "## Our sweeps beside the paper\n\nWritten by `python scripts/publish_reproduction.py "
-                      + " ".join(str(s) for s in args.sweeps) + f" --out {args.out}`.\n\n" + "\n".join(sections))
+                      + " ".join(str(s) for s in args.sweeps) + f" --out {args.out}"
+                      + (f" --seed {args.seed}" if args.seed else "")
+                      + (f" --capturing {args.capturing}" if args.capturing else "") + "`.\n\n" + "\n".join(sections))
     print(f"wrote {args.out}/summary.json and comparison.md ({', '.join(merged)}) and the figures beside them")
     return 0
 

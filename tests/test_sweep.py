@@ -332,8 +332,11 @@ def test_publish_reproduction_merges_finished_sweeps(tmp_path, capsys):
     assert publish.main([str(fe), str(me), "--out", str(out)]) == 0
     merged = json.loads((out / "summary.json").read_text())
     # The group directory stands for its sweeps.
-    assert publish.main([str(group), "--out", str(tmp_path / "again")]) == 0
+    assert publish.main([str(group), "--out", str(tmp_path / "again"), "--capturing", "3"]) == 0
     assert json.loads((tmp_path / "again" / "summary.json").read_text()) == merged
+    # The command written beside the tables is the one that made them.
+    assert f"publish_reproduction.py {group} --out {tmp_path / 'again'} --capturing 3`" in \
+        (tmp_path / "again" / "comparison.md").read_text()
     assert set(merged) == {"feenv", "meenv"} and merged["meenv"] == json.loads((me / "summary.json").read_text())["meenv"]
     for name in ("fitness_feenv.png", "fitness_meenv.png", "gallery_feenv.png", "gallery_meenv.png", "comparison.md"):
         assert (out / name).stat().st_size > 1000, name
