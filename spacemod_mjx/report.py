@@ -86,6 +86,13 @@ def _plt():
     return plt
 
 
+def share_without_thruster(pool: list[dict]) -> float:
+    """The fraction of a population's records whose body has no propulsion
+    module: bodies that cannot move at all, an optimum a selective search can
+    settle on where standing still costs less than trying (results/README.md)."""
+    return float(np.mean([all(m["type"] != "propulsion" for m in r["genome"]["modules"]) for r in pool]))
+
+
 def fitness_curves(run: Run) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """(generations [G], best [G], mean [G]) of the population's fitness."""
     gens = np.array([g for g, _ in run.pools])

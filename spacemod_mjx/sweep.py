@@ -351,7 +351,9 @@ PAPER = {
 def comparison(out, base: EvolveConfig, algos: Sequence[str], seeds: Sequence[int], summary: dict) -> str:
     """A Markdown section comparing a finished sweep with the paper: per
     algorithm the best fitness of the first and the last generation over the
-    seeds, the best body's outcome on fresh episodes, and whether the mean
+    seeds, the share of each seed's final population that cannot thrust (a
+    search settled on bodies that stand still shows here, not in the fitness
+    alone), the best body's outcome on fresh episodes, and whether the mean
     final best fitness orders the algorithms as the paper's (EGA > GA+PPO >
     Random+PPO). ``summary`` is :func:`summarize`'s."""
     from spacemod_mjx import report
@@ -364,15 +366,18 @@ def comparison(out, base: EvolveConfig, algos: Sequence[str], seeds: Sequence[in
              f"P = {base.population}, {base.children} children, {base.ppo.total_steps:,} PPO steps each",
              "",
              "| framework | best, first generation (mean over seeds) | final best per seed | final best, mean ± sd "
-             "| final mean, mean | best body on fresh episodes | paper best MA |",
-             "| --- | --- | --- | --- | --- | --- | --- |"]
+             "| final mean, mean | final population without a thruster, per seed | best body on fresh episodes "
+             "| paper best MA |",
+             "| --- | --- | --- | --- | --- | --- | --- | --- |"]
     finals, seconds, devices = {}, 0.0, set()
     for algo in algos:
         e = entries[algo]
-        firsts, best = [], [b for b in e["final_best_fitness"] if b is not None]
+        firsts, stuck, best = [], [], [b for b in e["final_best_fitness"] if b is not None]
         for seed in seeds:
             run_dir = out / run_name(algo, seed)
-            firsts.append(float(report.fitness_curves(report.load(run_dir))[1][0]))
+            run = report.load(run_dir)
+            firsts.append(float(report.fitness_curves(run)[1][0]))
+            stuck.append(report.share_without_thruster(run.pools[-1][1]))
             for t in evolve.read_timings(run_dir):
                 seconds += t.get("train_seconds") or 0.0
                 if t.get("device"):
@@ -390,7 +395,8 @@ def comparison(out, base: EvolveConfig, algos: Sequence[str], seeds: Sequence[in
         finite_means = [m for m in e["final_mean_fitness"] if m is not None]
         lines.append(f"| {ALGORITHM_NAMES[algo]} | {fmt(np.mean(first_gen) if first_gen else None)} "
                      f"| {', '.join(fmt(b) for b in e['final_best_fitness'])} | {spread(best)} "
-                     f"| {fmt(np.mean(finite_means) if finite_means else None)} | {outcome} | {paper_text} |")
+                     f"| {fmt(np.mean(finite_means) if finite_means else None)} "
+                     f"| {', '.join(f'{x:.0%}' for x in stuck)} | {outcome} | {paper_text} |")
     order = [a for a in ("ega", "ga", "random") if a in finals]
     lines.append("")
     if len(order) > 1:

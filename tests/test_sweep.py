@@ -4,6 +4,7 @@ import dataclasses
 import json
 import shutil
 
+import numpy as np
 import pytest
 
 from spacemod_mjx import evolve, sweep
@@ -121,6 +122,15 @@ def test_summary_and_figures(tmp_path):
     rows = {line.split(" | ")[0][2:]: line for line in text.splitlines() if line.startswith("| E") or
             line.startswith("| R")}
     assert set(rows) == {"EGA", "Random+PPO"} and "169.0 → 318.0" in rows["EGA"]
+    # Each seed's final population: the share of bodies with no propulsion module, from its genomes.
+    for algo, name in (("ega", "EGA"), ("random", "Random+PPO")):
+        shares = []
+        for seed in SEEDS:
+            state = states[sweep.run_name(algo, seed)]
+            genomes = {r["id"]: r["genome"] for r in state.records}
+            shares.append(np.mean([not any(m["type"] == "propulsion" for m in genomes[int(i)]["modules"])
+                                   for i in state.ids]))
+        assert rows[name].split(" | ")[5] == ", ".join(f"{x:.0%}" for x in shares)
     means = {a: sum(summary["feenv"][a]["final_best_fitness"]) / len(SEEDS) for a in ALGOS}
     for algo, name in (("ega", "EGA"), ("random", "Random+PPO")):
         assert f"{name} ({means[algo]:.1f})" in text
