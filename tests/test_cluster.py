@@ -6,6 +6,7 @@ import os
 import socket
 import subprocess
 import sys
+from pathlib import Path
 
 import pytest
 
@@ -14,12 +15,29 @@ from spacemod_mjx.cli import main
 FLAGS = ["evolve", "--preset", "smoke", "--generations", "0"]
 
 
-def _spacemod(args, devices=1):
+def _spacemod(args, log, devices=1):
+    """The command line in a process of its own, its output into the file
+    ``log``: with pipes read one process after the other, a process whose
+    unread output filled its pipe would stall, and with it its peers."""
     env = {**os.environ, "PYTHONUNBUFFERED": "1",
            "XLA_FLAGS": f"--xla_force_host_platform_device_count={devices}"}
     code = "import sys; from spacemod_mjx.cli import main; sys.exit(main(sys.argv[1:]))"
-    return subprocess.Popen([sys.executable, "-c", code, *args], env=env, stdout=subprocess.PIPE,
-                            stderr=subprocess.STDOUT, text=True)
+    with open(log, "w") as f:
+        return subprocess.Popen([sys.executable, "-c", code, *args], env=env, stdout=f, stderr=subprocess.STDOUT)
+
+
+def _finish(procs, logs) -> list[str]:
+    """Wait for every process; their output, or a failure showing its tail."""
+    try:
+        for p in procs:
+            p.wait(timeout=600)
+    finally:
+        for p in procs:     # a peer left waiting for one that failed
+            if p.poll() is None:
+                p.kill()
+    text = [Path(log).read_text() for log in logs]
+    assert [p.returncode for p in procs] == [0] * len(procs), "\n".join(t[-1500:] for t in text)
+    return text
 
 
 def _free_port() -> int:
@@ -31,10 +49,10 @@ def _free_port() -> int:
 def test_two_processes_match_two_devices_of_one(tmp_path):
     out = tmp_path / "cluster"
     cluster = ["--cluster.coordinator", f"127.0.0.1:{_free_port()}", "--cluster.num-processes", "2"]
-    procs = [_spacemod([*FLAGS, "--out", str(out), *cluster, "--cluster.process-id", str(i)]) for i in (0, 1)]
-    alone = _spacemod([*FLAGS, "--out", str(tmp_path / "alone")], devices=2)
-    logs = [p.communicate(timeout=600)[0] for p in (*procs, alone)]
-    assert [p.returncode for p in (*procs, alone)] == [0, 0, 0], "\n".join(log[-1500:] for log in logs)
+    names = [tmp_path / f"{n}.log" for n in ("process0", "process1", "alone")]
+    procs = [_spacemod([*FLAGS, "--out", str(out), *cluster, "--cluster.process-id", str(i)], names[i]) for i in (0, 1)]
+    alone = _spacemod([*FLAGS, "--out", str(tmp_path / "alone")], names[2], devices=2)
+    logs = _finish([*procs, alone], names)
     assert (out / "generations.jsonl").read_bytes() == (tmp_path / "alone" / "generations.jsonl").read_bytes()
     assert "generation 0/0" in logs[0] and "generation 0/0" not in logs[1]     # process 0 alone reports
     assert (out / "best" / "policy" / "policy.json").is_file()
@@ -44,10 +62,10 @@ def test_two_processes_match_two_devices_of_one(tmp_path):
     # reports and writes the summary.
     swept = tmp_path / "sweep"
     cluster[1] = f"127.0.0.1:{_free_port()}"
+    names = [tmp_path / f"sweep{i}.log" for i in (0, 1)]
     procs = [_spacemod(["sweep", *FLAGS[1:], "--algos", "ega", "--seeds", "0", "--episodes", "0", "--out", str(swept),
-                        *cluster, "--cluster.process-id", str(i)]) for i in (0, 1)]
-    logs = [p.communicate(timeout=600)[0] for p in procs]
-    assert [p.returncode for p in procs] == [0, 0], "\n".join(log[-1500:] for log in logs)
+                        *cluster, "--cluster.process-id", str(i)], names[i]) for i in (0, 1)]
+    logs = _finish(procs, names)
     assert (swept / "ega-seed0" / "generations.jsonl").read_bytes() == (out / "generations.jsonl").read_bytes()
     assert "summary.json" in logs[0] and "sweep of" not in logs[1] and "summary" not in logs[1]
     assert (swept / "summary.json").is_file()
