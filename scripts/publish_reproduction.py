@@ -33,6 +33,7 @@ and, over all sweeps:
 
 import argparse
 import json
+import shlex
 import shutil
 import sys
 from pathlib import Path
@@ -102,7 +103,8 @@ def main(argv=None) -> int:
     p.add_argument("--capturing", type=int, default=0, metavar="N",
                    help="fly, per environment, the first of the N episode seeds from --seed in which the "
                         "final best body captures (the figure's title says so); 0: --seed itself")
-    args = p.parse_args(argv)
+    given = sys.argv[1:] if argv is None else list(argv)     # written beside the tables as the command
+    args = p.parse_args(given)
     args.out.mkdir(parents=True, exist_ok=True)
     merged, sections, rows = {}, [], []
     try:
@@ -125,9 +127,7 @@ def main(argv=None) -> int:
     atomic_write_text(args.out / "summary.json", json.dumps(merged, indent=1, sort_keys=True) + "\n")
     atomic_write_text(args.out / "comparison.md",
                       "## Our sweeps beside the paper\n\nWritten by `python scripts/publish_reproduction.py "
-                      + " ".join(str(s) for s in args.sweeps) + f" --out {args.out}"
-                      + (f" --seed {args.seed}" if args.seed else "")
-                      + (f" --capturing {args.capturing}" if args.capturing else "") + "`.\n\n" + "\n".join(sections))
+                      + shlex.join(given) + "`.\n\n" + "\n".join(sections))
     print(f"wrote {args.out}/summary.json and comparison.md ({', '.join(merged)}) and the figures beside them")
     return 0
 
