@@ -507,7 +507,8 @@ class Eval:
     """Run fresh episodes with each trained policy (deterministic) and report success, return, fuel, time."""
 
     dir: Annotated[Path, tyro.conf.Positional]
-    """A checkpoint (member_<i>/) or a `spacemod train` output directory."""
+    """A checkpoint (member_<i>/) or a `spacemod train` output directory (its
+    members fly their episodes together, as one compiled program)."""
     episodes: int = 256
     seed: int = 0
     json: bool = False
@@ -521,17 +522,20 @@ class Eval:
             raise UserError(f"--episodes must be at least 1, got {self.episodes}")
         if not self.dir.exists():
             raise UserError(f"{self.dir}: no such directory")
+        single = (self.dir / "policy.json").exists()
         try:
             dirs = policy_io.member_dirs(self.dir)
-            loaded = [(d, policy_io.load_policy(d)) for d in dirs]
+            if single:
+                g, conf, act = policy_io.load_policy(self.dir)
+                env = pursuit.for_genome(conf["env"], g, conf["task"], conf["physics"], conf["morphology"])
+                envs, reports = [conf["env"]], [policy_io.evaluate(env, act, self.episodes, self.seed)]
+            else:
+                cks = [policy_io.load_member(d) for d in dirs]
+                envs = [ck.env for ck in cks]
+                reports = policy_io.evaluate_checkpoints(cks, self.episodes, self.seed)
         except policy_io.PolicyError as e:
             raise UserError(str(e)) from None
-        rows = []
-        for d, (g, conf, act) in loaded:
-            env = pursuit.for_genome(conf["env"], g, conf["task"], conf["physics"], conf["morphology"])
-            rows.append({"member": str(d), "env": conf["env"],
-                         **policy_io.evaluate(env, act, self.episodes, self.seed)})
-        single = (self.dir / "policy.json").exists()
+        rows = [{"member": str(d), "env": e, **r} for d, e, r in zip(dirs, envs, reports)]
         if self.json:
             print(json.dumps(rows[0] if single else {"members": rows}))
         else:

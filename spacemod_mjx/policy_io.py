@@ -272,3 +272,45 @@ def evaluate(env, act, episodes: int, seed: int = 0) -> dict:
     keys = jax.random.split(jax.random.PRNGKey(seed), episodes)
     run = jax.jit(jax.vmap(lambda k: episode_outcome(env, lambda s: act(s.obs), k)))
     return summarize(*run(keys))
+
+
+def evaluate_checkpoints(checkpoints: Sequence[Loaded], episodes: int, seed: int = 0) -> list[dict]:
+    """The :func:`evaluate` report of each checkpoint, on the same fresh episodes.
+
+    Checkpoints of one environment and the same configs run as one compiled
+    program, their bodies batched as the trainer batches a population. One
+    program per checkpoint compiles an episode for every body: 16 checkpoints
+    of 256 episodes each had not finished after 420 s on an H100.
+
+    The batched program rounds differently from :func:`evaluate`'s, and over
+    120 steps of orbit in float32 a near miss can turn into a capture or
+    back: of the 256 episodes of one checkpoint, one ended otherwise. So a
+    report can differ from :func:`evaluate`'s of the same checkpoint by an
+    episode or two.
+    """
+    from spacemod_mjx import ppo
+
+    groups: dict = {}
+    for i, ck in enumerate(checkpoints):
+        groups.setdefault((ck.env, repr(sorted(ck.configs.items()))), []).append(i)
+    keys = jax.random.split(jax.random.PRNGKey(seed), episodes)
+    stack = lambda trees: jax.tree_util.tree_map(lambda *x: jnp.stack(x), *trees)
+    reports: list = [None] * len(checkpoints)
+    for idx in groups.values():
+        cks = [checkpoints[i] for i in idx]
+        conf = cks[0].configs
+        env, models, in_axes, bodies = ppo.population_setup([ck.genome for ck in cks], cks[0].env, conf["task"],
+                                                            conf["physics"], conf["morphology"])
+        nets = ppo.make_networks(conf["ppo"])
+
+        def member(model, body, normalizer, policy_params):
+            e = env.with_morphology(model, body)
+            act = ppo.deterministic_policy(nets, normalizer, policy_params)
+            return jax.vmap(lambda k: episode_outcome(e, lambda s: act(s.obs), k))(keys)   # each [episodes]
+
+        run = jax.jit(jax.vmap(member, in_axes=(in_axes, 0, 0, 0)))                        # each [P, episodes]
+        outs = [np.asarray(x) for x in run(models, bodies, stack([ck.normalizer for ck in cks]),
+                                           stack([ck.params.policy for ck in cks]))]
+        for j, i in enumerate(idx):
+            reports[i] = summarize(*(x[j] for x in outs))
+    return reports

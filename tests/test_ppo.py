@@ -343,6 +343,15 @@ def test_checkpoint_round_trip_and_eval_cli(tmp_path, capsys):
     r = json.loads(capsys.readouterr().out)
     assert set(r) >= {"success_rate", "mean_return", "mean_fuel_used", "mean_capture_time"} and r["episodes"] == 4
     assert sum(r["ended"].values()) == pytest.approx(1.0) and r["ended"]["captured"] == r["success_rate"]
+    # A whole output directory flies its four bodies in one program, on the
+    # episodes that each checkpoint alone flies.
+    assert cli.main(["eval", str(tmp_path / "run"), "--episodes", "4", "--json"]) == 0
+    rows = json.loads(capsys.readouterr().out)["members"]
+    assert [row["member"] for row in rows] == [str(p) for p in paths]
+    assert rows[1]["ended"] == r["ended"] and rows[1]["episodes"] == 4
+    for k in ("mean_return", "mean_fuel_used", "median_closest_failure"):
+        assert rows[1][k] == pytest.approx(r[k], rel=1e-4), k
+    assert len({row["mean_fuel_used"] for row in rows}) > 1      # each member flew its own body
     # simulate --policy runs the trained policy, and only on its own body.
     traj = tmp_path / "traj.npz"
     genome_file = tmp_path / "g.json"
