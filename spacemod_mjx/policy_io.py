@@ -277,8 +277,9 @@ def evaluate(env, act, episodes: int, seed: int = 0) -> dict:
 def evaluate_checkpoints(checkpoints: Sequence[Loaded], episodes: int, seed: int = 0) -> list[dict]:
     """The :func:`evaluate` report of each checkpoint, on the same fresh episodes.
 
-    Checkpoints of one environment and the same configs run as one compiled
-    program, their bodies batched as the trainer batches a population. One
+    Checkpoints of the same configs run as one compiled program, their
+    bodies (of either environment) batched as the trainer batches a
+    population. One
     program per checkpoint compiles an episode for every body: 16 checkpoints
     of 256 episodes each had not finished after 420 s on an H100.
 
@@ -292,15 +293,15 @@ def evaluate_checkpoints(checkpoints: Sequence[Loaded], episodes: int, seed: int
 
     groups: dict = {}
     for i, ck in enumerate(checkpoints):
-        groups.setdefault((ck.env, repr(sorted(ck.configs.items()))), []).append(i)
+        groups.setdefault(repr(sorted(ck.configs.items())), []).append(i)
     keys = jax.random.split(jax.random.PRNGKey(seed), episodes)
     stack = lambda trees: jax.tree_util.tree_map(lambda *x: jnp.stack(x), *trees)
     reports: list = [None] * len(checkpoints)
     for idx in groups.values():
         cks = [checkpoints[i] for i in idx]
         conf = cks[0].configs
-        env, models, in_axes, bodies = ppo.population_setup([ck.genome for ck in cks], cks[0].env, conf["task"],
-                                                            conf["physics"], conf["morphology"])
+        env, models, in_axes, bodies = ppo.population_setup([ck.genome for ck in cks], [ck.env for ck in cks],
+                                                            conf["task"], conf["physics"], conf["morphology"])
         nets = ppo.make_networks(conf["ppo"])
 
         def member(model, body, normalizer, policy_params):

@@ -344,13 +344,20 @@ def test_checkpoint_round_trip_and_eval_cli(tmp_path, capsys):
     assert set(r) >= {"success_rate", "mean_return", "mean_fuel_used", "mean_capture_time"} and r["episodes"] == 4
     assert sum(r["ended"].values()) == pytest.approx(1.0) and r["ended"]["captured"] == r["success_rate"]
     # A whole output directory flies its four bodies in one program, on the
-    # episodes that each checkpoint alone flies.
+    # episodes that each checkpoint alone flies; a member may be of the other
+    # environment (here one relabelled as MEEnv's, whose evader then flees).
+    meta = json.loads((paths[3] / "policy.json").read_text())
+    (paths[3] / "policy.json").write_text(json.dumps({**meta, "env": "meenv"}))
     assert cli.main(["eval", str(tmp_path / "run"), "--episodes", "4", "--json"]) == 0
     rows = json.loads(capsys.readouterr().out)["members"]
     assert [row["member"] for row in rows] == [str(p) for p in paths]
-    assert rows[1]["ended"] == r["ended"] and rows[1]["episodes"] == 4
-    for k in ("mean_return", "mean_fuel_used", "median_closest_failure"):
-        assert rows[1][k] == pytest.approx(r[k], rel=1e-4), k
+    assert [row["env"] for row in rows] == ["feenv"] * 3 + ["meenv"]
+    assert cli.main(["eval", str(paths[3]), "--episodes", "4", "--json"]) == 0
+    fled = json.loads(capsys.readouterr().out)
+    for row, alone in ((rows[1], r), (rows[3], fled)):
+        assert row["ended"] == alone["ended"] and row["episodes"] == 4
+        for k in ("mean_return", "mean_fuel_used", "median_closest_failure"):
+            assert row[k] == pytest.approx(alone[k], rel=1e-4), k
     assert len({row["mean_fuel_used"] for row in rows}) > 1      # each member flew its own body
     # simulate --policy runs the trained policy, and only on its own body.
     traj = tmp_path / "traj.npz"
