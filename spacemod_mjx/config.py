@@ -24,9 +24,19 @@ class GenomeConfig:
     single_control: bool = True
     """Rule 1: the root is the only control module; off allows more (the paper's "at least one")."""
 
+    require_propulsion: bool = False
+    """Rule 9 (ours, off by default): at least one propulsion module. A body
+    that cannot thrust cannot pursue, yet its symmetry and small cost can
+    outscore bodies that try and miss, and at the paper preset EGA and
+    GA+PPO settled on such bodies in two of three MEEnv seeds
+    (results/README.md). On, the search never proposes one."""
+
     def __post_init__(self):
         if not isinstance(self.max_modules, int) or not 2 <= self.max_modules <= 64:
             raise ValueError(f"max_modules must be an integer in 2..64, got {self.max_modules!r}")
+        if self.require_propulsion and self.max_modules < 4:
+            # control, auxiliary (rule 2), and an energy module to carry the thruster (rule 3)
+            raise ValueError(f"require_propulsion needs max_modules >= 4, got {self.max_modules}")
 
 
 @dataclasses.dataclass(frozen=True)

@@ -132,10 +132,12 @@ RULES = (
     "collision",      # rule 5
     "plume",          # rule 7
     "no_auxiliary",   # rule 2 (reported at node 0; it concerns the whole genome)
+    "no_propulsion",  # rule 9, when GenomeConfig.require_propulsion (whole genome, as rule 2)
 )
+WHOLE_GENOME = ("no_auxiliary", "no_propulsion")
 RULE_NUMBER = dict(structure=0, root_control=1, extra_control=1, prop_parent=3,
                    prop_leaf=3, energy_one_prop=4, face_taken=6, face_back=6,
-                   collision=5, plume=7, no_auxiliary=2)
+                   collision=5, plume=7, no_auxiliary=2, no_propulsion=9)
 
 
 def violations(g: Genome, cfg: GenomeConfig = GenomeConfig()) -> jax.Array:
@@ -181,9 +183,10 @@ def violations(g: Genome, cfg: GenomeConfig = GenomeConfig()) -> jax.Array:
     plume = is_prop & blocked & cfg.plume_rule
 
     no_aux = (idx == 0) & ~jnp.any(live & (t == AUXILIARY))
+    no_prop = (idx == 0) & ~jnp.any(live & (t == PROPULSION)) & cfg.require_propulsion
 
     out = jnp.stack([structure, root_control, extra_control, prop_parent, prop_leaf,
-                     energy_one_prop, face_taken, face_back, collision, plume, no_aux])
+                     energy_one_prop, face_taken, face_back, collision, plume, no_aux, no_prop])
     # A malformed genome makes every other rule meaningless; report only that.
     return jnp.where(jnp.any(structure), out.at[1:].set(False), out)
 

@@ -149,9 +149,9 @@ def first_violation(g: G.Genome, cfg: GenomeConfig) -> str | None:
         return None
     rule_idx, nodes = np.nonzero(v)
     # Node order first, so the message points at the first bad line of the file;
-    # the whole-genome rule 2 comes after every per-node rule.
-    no_aux = G.RULES.index("no_auxiliary")
-    key = [(r == no_aux, n, r) for r, n in zip(rule_idx, nodes)]
+    # the whole-genome rules 2 and 9 come after every per-node rule.
+    whole = {G.RULES.index(r) for r in G.WHOLE_GENOME}
+    key = [(r in whole, n, r) for r, n in zip(rule_idx, nodes)]
     _, node, r = min(key)
     return describe(g, G.RULES[r], int(node))
 
@@ -193,6 +193,8 @@ def describe(g: G.Genome, rule: str, i: int) -> str:
         return f"node {i}: the nozzle of propulsion module points at node {other} (its plume must be clear)" + tag
     if rule == "no_auxiliary":
         return "genome: at least one auxiliary module is required" + tag
+    if rule == "no_propulsion":
+        return "genome: at least one propulsion module is required (--genome.require-propulsion)" + tag
     raise AssertionError(rule)
 
 

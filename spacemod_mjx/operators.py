@@ -118,7 +118,9 @@ def random_genome(key, n, cfg: GenomeConfig = GenomeConfig(), max_attempts: int 
     """A random valid genome of ``n`` modules (2 <= n <= max_modules).
 
     Returns (genome, ok): ok is False only if ``max_attempts`` growths all got
-    stuck, which needs a body boxed in by its own nozzles.
+    stuck, which needs a body boxed in by its own nozzles, or all broke a
+    rule that growth does not steer by: rule 9 (``cfg.require_propulsion``),
+    which no body of fewer than 4 modules can keep.
     """
     def cond(c):
         _, ok, tries, _ = c

@@ -8,7 +8,7 @@ from spacemod_mjx import genome as G
 DIRS = [tuple(int(x) for x in d) for d in G.FACE_DIRS]
 
 
-def reference_valid(g, plume_rule=True, single_control=True) -> bool:
+def reference_valid(g, plume_rule=True, single_control=True, require_propulsion=False) -> bool:
     t, p, f, live = (np.asarray(x) for x in (g.types, g.parent, g.face, g.live))
     n = int(live.sum())
     if not live[:n].all() or live[n:].any() or n == 0:
@@ -34,6 +34,8 @@ def reference_valid(g, plume_rule=True, single_control=True) -> bool:
         return False
     if not any(t[i] == G.AUXILIARY for i in range(n)):
         return False                           # rule 2
+    if require_propulsion and not any(t[i] == G.PROPULSION for i in range(n)):
+        return False                           # rule 9
     if len(set(cell.values())) != n:
         return False                           # rule 5
     occupied = set(cell.values())

@@ -119,6 +119,18 @@ def test_plume_rule_can_be_switched_off():
     assert g.num_modules() == 6
 
 
+def test_rule_9_requires_a_thruster_only_when_asked():
+    two = mods(("control",), ("auxiliary", 0, "+x"))
+    assert J.from_json(two).num_modules() == 2
+    with pytest.raises(J.GenomeError) as e:
+        J.from_json(two, GenomeConfig(require_propulsion=True))
+    assert str(e.value) == "genome: at least one propulsion module is required (--genome.require-propulsion) [rule 9]"
+    # A per-node rule is reported first, as for rule 2.
+    with pytest.raises(J.GenomeError, match=r"^node 2: "):
+        J.from_json(mods(("control",), ("auxiliary", 0, "+x"), ("auxiliary", 0, "+x")),
+                    GenomeConfig(require_propulsion=True))
+
+
 def test_single_control_can_be_switched_off():
     obj = RULE_CASES[1][0]
     assert J.from_json(obj, GenomeConfig(single_control=False)).num_modules() == 3

@@ -85,6 +85,23 @@ def test_breed_always_returns_valid_children(seed):
         assert reference_valid(G.to_numpy(member(child, i)))
 
 
+def test_rule_9_keeps_the_search_to_bodies_that_can_thrust():
+    # Without the rule, random bodies of these sizes often have no thruster.
+    free, _, _ = random_population(0, lo=4)
+    assert not all((np.asarray(member(free, i).types) == G.PROPULSION).any() for i in range(POP))
+    cfg = GenomeConfig(require_propulsion=True)
+    pop, ok, _ = random_population(0, cfg, lo=4)
+    assert bool(ok.all())
+    child, ok, _ = jax.jit(jax.vmap(lambda k, a, b: O.breed(k, a, b, cfg)))(_keys(0), pop, _shift(pop))
+    assert bool(ok.all())
+    for tree in (pop, child):
+        for i in range(POP):
+            g = G.to_numpy(member(tree, i))
+            assert reference_valid(g, require_propulsion=True) and (g.types == G.PROPULSION).any()
+    with pytest.raises(ValueError, match="max_modules >= 4"):
+        GenomeConfig(max_modules=3, require_propulsion=True)
+
+
 @FEW
 @given(SEEDS)
 def test_jax_rules_agree_with_reference_on_raw_variations(seed):
