@@ -279,9 +279,9 @@ def evaluate_checkpoints(checkpoints: Sequence[Loaded], episodes: int, seed: int
 
     Checkpoints of the same configs run as one compiled program, their
     bodies (of either environment) batched as the trainer batches a
-    population. One
-    program per checkpoint compiles an episode for every body: 16 checkpoints
-    of 256 episodes each had not finished after 420 s on an H100.
+    population. One program per checkpoint compiles an episode for every
+    body: 16 checkpoints of 256 episodes each had not finished after 420 s
+    on an H100.
 
     The batched program rounds differently from :func:`evaluate`'s, and over
     120 steps of orbit in float32 a near miss can turn into a capture or
@@ -294,7 +294,6 @@ def evaluate_checkpoints(checkpoints: Sequence[Loaded], episodes: int, seed: int
     groups: dict = {}
     for i, ck in enumerate(checkpoints):
         groups.setdefault(repr(sorted(ck.configs.items())), []).append(i)
-    keys = jax.random.split(jax.random.PRNGKey(seed), episodes)
     stack = lambda trees: jax.tree_util.tree_map(lambda *x: jnp.stack(x), *trees)
     reports: list = [None] * len(checkpoints)
     for idx in groups.values():
@@ -304,10 +303,8 @@ def evaluate_checkpoints(checkpoints: Sequence[Loaded], episodes: int, seed: int
                                                             conf["task"], conf["physics"], conf["morphology"])
         nets = ppo.make_networks(conf["ppo"])
 
-        def member(model, body, normalizer, policy_params):
-            e = env.with_morphology(model, body)
-            act = ppo.deterministic_policy(nets, normalizer, policy_params)
-            return jax.vmap(lambda k: episode_outcome(e, lambda s: act(s.obs), k))(keys)   # each [episodes]
+        def member(model, body, normalizer, policy_params):       # each outcome [episodes]
+            return params_outcomes(env.with_morphology(model, body), nets, episodes, seed)(normalizer, policy_params)
 
         run = jax.jit(jax.vmap(member, in_axes=(in_axes, 0, 0, 0)))                        # each [P, episodes]
         outs = [np.asarray(x) for x in run(models, bodies, stack([ck.normalizer for ck in cks]),
