@@ -183,7 +183,8 @@ def violations(g: Genome, cfg: GenomeConfig = GenomeConfig()) -> jax.Array:
     plume = is_prop & blocked & cfg.plume_rule
 
     no_aux = (idx == 0) & ~jnp.any(live & (t == AUXILIARY))
-    no_prop = (idx == 0) & ~jnp.any(live & (t == PROPULSION)) & cfg.require_propulsion
+    no_prop = ((idx == 0) & ~jnp.any(live & (t == PROPULSION)) if cfg.require_propulsion
+               else jnp.zeros_like(no_aux))
 
     out = jnp.stack([structure, root_control, extra_control, prop_parent, prop_leaf,
                      energy_one_prop, face_taken, face_back, collision, plume, no_aux, no_prop])
