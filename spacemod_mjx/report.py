@@ -90,7 +90,7 @@ def share_without_thruster(pool: list[dict]) -> float:
     """The fraction of a population's records whose body has no propulsion
     module: bodies that cannot move at all, an optimum a selective search can
     settle on where standing still costs less than trying
-    (results/scratch_sweep_h100/README.md)."""
+    (results/README.md)."""
     return float(np.mean([all(m["type"] != "propulsion" for m in r["genome"]["modules"]) for r in pool]))
 
 
