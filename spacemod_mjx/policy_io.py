@@ -301,14 +301,31 @@ def evaluate_checkpoints(checkpoints: Sequence[Loaded], episodes: int, seed: int
         conf = cks[0].configs
         env, models, in_axes, bodies = ppo.population_setup([ck.genome for ck in cks], [ck.env for ck in cks],
                                                             conf["task"], conf["physics"], conf["morphology"])
-        nets = ppo.make_networks(conf["ppo"])
-
-        def member(model, body, normalizer, policy_params):       # each outcome [episodes]
-            return params_outcomes(env.with_morphology(model, body), nets, episodes, seed)(normalizer, policy_params)
-
-        run = jax.jit(jax.vmap(member, in_axes=(in_axes, 0, 0, 0)))                        # each [P, episodes]
-        outs = [np.asarray(x) for x in run(models, bodies, stack([ck.normalizer for ck in cks]),
-                                           stack([ck.params.policy for ck in cks]))]
-        for j, i in enumerate(idx):
-            reports[i] = summarize(*(x[j] for x in outs))
+        batch = population_reports(env, models, in_axes, bodies, ppo.make_networks(conf["ppo"]),
+                                   stack([ck.normalizer for ck in cks]), stack([ck.params.policy for ck in cks]),
+                                   episodes, seed)
+        for i, r in zip(idx, batch):
+            reports[i] = r
     return reports
+
+
+def population_outcomes(env, models, in_axes, bodies, nets, normalizers, policies, episodes: int,
+                        seed: int = 0) -> list[np.ndarray]:
+    """The :func:`episode_outcome` arrays [P, episodes] of each of P members of
+    a population, on the same fresh episodes, in one compiled program.
+
+    ``env, models, in_axes, bodies`` as ``ppo.population_setup`` gives them
+    (bodies [P]); ``normalizers`` and ``policies``: the members' normalizer
+    and policy parameters, stacked [P, ...].
+    """
+    def member(model, body, normalizer, policy_params):       # each outcome [episodes]
+        return params_outcomes(env.with_morphology(model, body), nets, episodes, seed)(normalizer, policy_params)
+
+    run = jax.jit(jax.vmap(member, in_axes=(in_axes, 0, 0, 0)))
+    return [np.asarray(x) for x in run(models, bodies, normalizers, policies)]
+
+
+def population_reports(*args, **kwargs) -> list[dict]:
+    """The :func:`evaluate` report of each member: :func:`population_outcomes`, summarized."""
+    outs = population_outcomes(*args, **kwargs)
+    return [summarize(*(x[j] for x in outs)) for j in range(outs[0].shape[0])]
