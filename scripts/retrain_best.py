@@ -33,12 +33,9 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from spacemod_mjx import canonical, evolve, fitness, genome_json, policy_io, ppo, report, sweep
+from spacemod_mjx import evolve, fitness, genome_json, report, retrain, sweep
 from spacemod_mjx.config import json_object
 from spacemod_mjx.io import atomic_write_text
-
-# Configs every retrained run must share, as they train in one program.
-SHARED = ("ppo", "task", "physics", "morphology")
 
 
 def run_dirs(paths) -> list[Path]:
@@ -55,45 +52,7 @@ def run_dirs(paths) -> list[Path]:
     return runs
 
 
-@dataclasses.dataclass
-class Best:
-    """A run's final best individual: its run, record, genome and the F of
-    every training the run gave its design (the record's own among them)."""
-
-    run: report.Run
-    record: dict
-    genome: object
-    design_F: list
-
-    @property
-    def name(self) -> str:
-        return f"{self.run.cfg.env}/{self.run.path.name}"
-
-
-def best_of(run: report.Run) -> Best:
-    """``run``'s final best individual (the one its summary names), or RunError if it never trained one."""
-    rec = run.best()
-    if rec["fitness"] is None:
-        raise evolve.RunError(f"{run.path}: no individual of the final population finished its training")
-    g = genome_json.from_json(rec["genome"], run.cfg.genome)
-    key = canonical.canonical_hash(g)
-    same = [r["F"] for r in run.records if r["F"] is not None
-            and canonical.canonical_hash(genome_json.from_json(r["genome"], run.cfg.genome)) == key]
-    return Best(run, rec, g, same)
-
-
-def check_shared(bests) -> dict:
-    """The configs (SHARED) of all runs, which must be equal, or RunError naming the first that differs."""
-    first = bests[0].run.cfg
-    for b in bests[1:]:
-        for name in SHARED:
-            if getattr(b.run.cfg, name) != getattr(first, name):
-                raise evolve.RunError(f"{b.run.path}: its {name} config differs from {bests[0].run.path}'s; "
-                                      "retrain runs of different configs separately")
-    return {name: getattr(first, name) for name in SHARED}
-
-
-def rescored(best: Best, F) -> np.ndarray:
+def rescored(best: retrain.Best, F) -> np.ndarray:
     """MA [K] of ``best``'s body for the rewards F [K] of K trainings (with its run's fitness weights)."""
     r = best.record
     return np.asarray(fitness.assessment(r["f_s"], r["f_c"], r["f_m"], jnp.asarray(F, jnp.float32),
@@ -112,7 +71,7 @@ def _num(x) -> float | None:
     return float(x) if np.isfinite(x) else None
 
 
-def run_entry(best: Best, F, success, reports) -> dict:
+def run_entry(best: retrain.Best, F, success, reports) -> dict:
     """One run's part of OUT: F [K] and training success [K] of its K fresh
     trainings, and their policies' eval reports (None where a training failed)."""
     r = best.record
@@ -209,8 +168,8 @@ def main(argv=None) -> int:
     if a.trainings < 2 or a.episodes < 1:
         p.error("--trainings must be at least 2 and --episodes at least 1")
     try:
-        bests = [best_of(report.load(r)) for r in run_dirs(a.runs)]
-        configs = check_shared(bests)
+        bests = [retrain.best_of(report.load(r)) for r in run_dirs(a.runs)]
+        configs = retrain.shared_configs(bests)
     except (evolve.RunError, genome_json.GenomeError) as e:
         print(f"retrain_best: error: {e}", file=sys.stderr)
         return 2
@@ -227,20 +186,11 @@ def main(argv=None) -> int:
         print(f"retrain_best: error: --out {a.out}: {e.strerror}", file=sys.stderr)
         return 2
     k = a.trainings
-    genomes = [b.genome for b in bests for _ in range(k)]
-    envs = [b.run.cfg.env for b in bests for _ in range(k)]
-    print(f"training {len(bests)} bodies x {k} = {len(genomes)} members, "
+    print(f"training {len(bests)} bodies x {k} = {len(bests) * k} members, "
           f"{configs['ppo'].total_steps} steps each")
-    res = ppo.train(a.seed, genomes, envs, configs["ppo"], configs["task"], configs["physics"],
-                    configs["morphology"])
+    res = retrain.train(a.seed, bests, k, configs)
     t0 = time.perf_counter()
-    env, models, in_axes, bodies = ppo.population_setup(genomes, envs, configs["task"], configs["physics"],
-                                                        configs["morphology"])
-    nets = ppo.make_networks(configs["ppo"])
-    outs = policy_io.population_outcomes(env, models, in_axes, bodies, nets, res.members.normalizer,
-                                         res.members.params.policy, a.episodes, a.episode_seed)
-    # A training that failed (NaN) has no policy to fly.
-    reports = [None if res.failed[j] else policy_io.summarize(*(x[j] for x in outs)) for j in range(len(genomes))]
+    reports = retrain.evaluate(res, bests, k, configs, a.episodes, a.episode_seed)
     eval_wall = time.perf_counter() - t0
     runs = {}
     for i, b in enumerate(bests):

@@ -551,6 +551,94 @@ class Eval:
 
 
 @dataclasses.dataclass(frozen=True)
+class Retrain:
+    """Train a run's final best body again from scratch, several times and as long as asked, keep the
+    training of the highest F, and fly every training's policy on fresh episodes."""
+
+    path: Annotated[Path, tyro.conf.Positional]
+    """A run directory (spacemod evolve, or one run of a sweep)."""
+    steps: int = 3_200_000
+    """Environment steps per training (the run's own PPO config otherwise)."""
+    trainings: int = 16
+    """Trainings from scratch, all in one program; training i has the key ppo.member_keys(seed, K)[i]."""
+    seed: int = 0
+    episodes: int = 256
+    """Fresh episodes each trained policy flies (the same for all)."""
+    episode_seed: int = 1000
+    out: Path | None = None
+    """Output directory, replaced whole when done; default PATH/retrained."""
+
+    def run(self) -> int:
+        import shutil
+        import time
+
+        import jax
+
+        from spacemod_mjx import evolve, genome_json, mjcf, policy_io, report, retrain
+        from spacemod_mjx.io import atomic_write_text, staging_dir
+
+        if self.steps < 1 or self.trainings < 1 or self.episodes < 1:
+            raise UserError("--steps, --trainings and --episodes must be at least 1")
+        try:
+            best = retrain.best_of(report.load(self.path))
+        except (evolve.RunError, genome_json.GenomeError) as e:
+            raise UserError(str(e)) from None
+        out = self.out or self.path / "retrained"
+        _make_output_dir(out.parent)
+        if out.exists() and not out.is_dir():
+            raise UserError(f"{out}: exists and is not a directory")
+        cfg = best.run.cfg
+        configs = {**retrain.shared_configs([best]), "genome": cfg.genome}
+        configs["ppo"] = dataclasses.replace(cfg.ppo, total_steps=self.steps)
+        print(f"{self.path}: final best id {best.record['id']} (MA {best.record['fitness']:.1f}, F "
+              f"{best.record['F']:.1f}; {len(best.design_F)} training(s) of its design in the run), "
+              f"{self.trainings} training(s) of {configs['ppo'].num_updates * configs['ppo'].steps_per_update} "
+              f"steps on {cfg.env}")
+        res = retrain.train(self.seed, [best], self.trainings, configs)
+        t0 = time.perf_counter()
+        reports = retrain.evaluate(res, [best], self.trainings, configs, self.episodes, self.episode_seed)
+        eval_wall = time.perf_counter() - t0
+        k = retrain.kept(res.F)
+        if k is None:
+            raise UserError(f"{self.path}: every training failed (NaN); nothing to keep")
+        finite = lambda x: float(x) if np.isfinite(x) else None
+        success = np.array([np.nan if r is None else r["success_rate"] for r in reports])
+        doc = {"run": str(self.path), "id": best.record["id"], "env": cfg.env, "steps": self.steps,
+               "seed": self.seed, "episodes": self.episodes, "episode_seed": self.episode_seed,
+               "device": str(jax.devices()[0].device_kind), "train_wall_s": res.wall, "eval_wall_s": eval_wall,
+               "record": {key: best.record[key] for key in ("fitness", "F", "success_rate")},
+               "design_F": best.design_F, "kept": k,
+               "trainings": [{"F": finite(res.F[i]), "training_success": finite(res.success_rate[i]),
+                              "failed": bool(res.failed[i]), "eval": reports[i]} for i in range(self.trainings)]}
+        tmp = staging_dir(out.parent, out.name)
+        try:
+            members = jax.device_get(res.members)
+            genomes = [best.genome] * self.trainings
+            policy_io.save_trained([tmp / "policy"], [k], res, members, genomes, [cfg.env] * self.trainings,
+                                   configs)
+            genome_json.save(tmp / "genome.json", best.genome, name=f"id-{best.record['id']}")
+            atomic_write_text(tmp / "robot.xml", mjcf.standalone_xml(best.genome, cfg.morphology, cfg.physics,
+                                                                     name=f"best-id-{best.record['id']}"))
+            atomic_write_text(tmp / "trainings.json", json.dumps(doc, indent=1))
+        except BaseException:
+            shutil.rmtree(tmp, ignore_errors=True)
+            raise
+        # An earlier output is moved aside before the new one takes its name, so that OUT is always whole.
+        old = staging_dir(out.parent, out.name + ".old") if out.exists() else None
+        if old is not None:
+            out.rename(old / "x")
+        tmp.rename(out)
+        if old is not None:
+            shutil.rmtree(old, ignore_errors=True)
+        ok = success[np.isfinite(success)]
+        print(f"kept training {k} of {self.trainings} (F {res.F[k]:.1f}, the highest): success "
+              f"{success[k]:.1%} on {self.episodes} fresh episodes; over all trainings {ok.mean():.1%} "
+              f"({ok.min():.1%}-{ok.max():.1%}), {int((ok >= 0.9).sum())} of {ok.size} at 90 % or above")
+        print(f"wrote {out}/ (policy/, genome.json, robot.xml, trainings.json)")
+        return 0
+
+
+@dataclasses.dataclass(frozen=True)
 class Render:
     """Render one episode off-screen as an MP4: the body, its plumes, the evader, time, distance and fuel."""
 
@@ -711,6 +799,7 @@ COMMANDS = {
     "simulate": Simulate,
     "train": Train,
     "eval": Eval,
+    "retrain": Retrain,
     "render": Render,
     "report": Report,
     "pack": Pack,

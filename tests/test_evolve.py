@@ -435,3 +435,36 @@ def test_merged_requests_train_with_their_own_keys():
     np.testing.assert_array_equal(a[0].F, b[1].F)
     np.testing.assert_array_equal(a[1].F, b[0].F)
     assert np.isfinite(a[0].F).all()
+
+
+def test_retrain_keeps_the_training_of_the_highest_F_and_flies_them_all(tmp_path, capsys):
+    """spacemod retrain: the run's final best body, trained again (the smoke
+    run's own program size, so its trainer is reused), kept and evaluated."""
+    from spacemod_mjx.cli import main
+
+    cfg = evolve.preset("smoke", generations=0)
+    run = tmp_path / "run"
+    evolve.run(cfg, run, evolve.ppo_evaluator(cfg, log=lambda s: None), log=lambda s: None)
+    args = ["retrain", str(run), "--steps", str(cfg.ppo.total_steps), "--trainings", str(cfg.population),
+            "--episodes", "4"]
+    assert main(args) == 0
+    out = run / "retrained"
+    doc = json.loads((out / "trainings.json").read_text())
+    F = [t["F"] for t in doc["trainings"]]
+    assert len(F) == cfg.population and doc["kept"] == int(np.argmax(F))
+    assert all(t["eval"]["episodes"] == 4 for t in doc["trainings"])
+    best = json.loads((run / "best" / "genome.json").read_text())
+    assert json.loads((out / "genome.json").read_text())["modules"] == best["modules"]
+    assert json.loads((out / "policy" / "policy.json").read_text())["F"] == pytest.approx(max(F))
+    assert (out / "robot.xml").stat().st_size > 0
+    assert f"kept training {doc['kept']} of {cfg.population}" in capsys.readouterr().out
+    # The kept policy is an ordinary checkpoint.
+    assert main(["eval", str(out / "policy"), "--episodes", "2"]) == 0
+    # Run again, the output is replaced whole and nothing is left beside it.
+    assert main(args + ["--seed", "1"]) == 0
+    assert json.loads((out / "trainings.json").read_text())["seed"] == 1
+    assert sorted(p.name for p in run.iterdir() if p.name.startswith(".retrained")) == []
+    capsys.readouterr()
+    assert main(["retrain", str(tmp_path / "nothing")]) == 2
+    err = capsys.readouterr().err
+    assert "not a run directory" in err and len(err.strip().splitlines()) == 1

@@ -7,7 +7,7 @@ import shutil
 import numpy as np
 import pytest
 
-from spacemod_mjx import evolve, report, sweep
+from spacemod_mjx import evolve, report, retrain, sweep
 from spacemod_mjx.cli import main
 
 from conftest import load_script
@@ -370,12 +370,12 @@ def test_publish_reproduction_merges_finished_sweeps(tmp_path, capsys):
 
 
 def test_retrain_best_finds_each_runs_final_best_and_rescores_it(tmp_path, capsys):
-    retrain = load_script("retrain_best")
+    script = load_script("retrain_best")
     group = tmp_path / "group"
     _finished_group(group)
-    runs = retrain.run_dirs([group])
+    runs = script.run_dirs([group])
     assert runs == [group / "feenv" / "ega-seed1", group / "meenv" / "ega-seed1"]
-    assert retrain.run_dirs([group / "meenv", runs[0]]) == [runs[1], runs[0]]
+    assert script.run_dirs([group / "meenv", runs[0]]) == [runs[1], runs[0]]
     bests = [retrain.best_of(report.load(r)) for r in runs]
     for b, r in zip(bests, runs):
         summary = json.loads((r.parent / "summary.json").read_text())[b.run.cfg.env]["ega"]
@@ -383,13 +383,13 @@ def test_retrain_best_finds_each_runs_final_best_and_rescores_it(tmp_path, capsy
         assert b.record["id"] == summary["best_id"] and b.name == f"{b.run.cfg.env}/ega-seed1"
         # The record's own training is one of its design's, and its F gives back its MA.
         assert b.record["F"] in b.design_F
-        assert retrain.rescored(b, [b.record["F"], b.record["F"] + 1.0]) == pytest.approx(
+        assert script.rescored(b, [b.record["F"], b.record["F"] + 1.0]) == pytest.approx(
             [b.record["fitness"], b.record["fitness"] + b.run.cfg.fitness.w_reward], rel=1e-5)
-    assert set(retrain.check_shared(bests)) == set(retrain.SHARED)
+    assert set(retrain.shared_configs(bests)) == set(retrain.SHARED)
     other = dataclasses.replace(bests[1].run, cfg=dataclasses.replace(
         bests[1].run.cfg, ppo=dataclasses.replace(bests[1].run.cfg.ppo, num_envs=8)))
     with pytest.raises(evolve.RunError, match="ppo config differs"):
-        retrain.check_shared([bests[0], dataclasses.replace(bests[1], run=other)])
+        retrain.shared_configs([bests[0], dataclasses.replace(bests[1], run=other)])
     # Two algorithms of two seeds: per seed the mean over its trainings; over seeds their mean and its s.e.
     runs = {}
     for algo, seed, F, ok in (("ega", 0, [1.0, 3.0], True), ("ega", 1, [5.0, 7.0], True),
@@ -397,8 +397,8 @@ def test_retrain_best_finds_each_runs_final_best_and_rescores_it(tmp_path, capsy
         b = dataclasses.replace(bests[1], run=dataclasses.replace(bests[1].run, cfg=dataclasses.replace(
             bests[1].run.cfg, algo=algo, seed=seed)))
         reports = [{"success_rate": 0.5}, {"success_rate": 1.0} if ok else None]
-        runs[f"{algo}-{seed}"] = retrain.run_entry(b, np.array(F), np.array([0.5, 0.5]), reports)
-    table = retrain.frameworks(runs)["meenv"]
+        runs[f"{algo}-{seed}"] = script.run_entry(b, np.array(F), np.array([0.5, 0.5]), reports)
+    table = script.frameworks(runs)["meenv"]
     offset = bests[1].record["fitness"] - bests[1].record["F"]
     assert table["ega"]["retrained_best"] == pytest.approx([offset + 2.0, offset + 6.0], rel=1e-5)
     assert table["ega"]["retrained_best_se"] == pytest.approx(np.sqrt(2.0 / 2 + 2.0 / 2) / 2, rel=1e-5)
@@ -409,12 +409,12 @@ def test_retrain_best_finds_each_runs_final_best_and_rescores_it(tmp_path, capsy
     assert table["order_by_recorded_best_mean"] in (["ega", "ga"], ["ga", "ega"])
     doc = {"command": "c", "device": "cpu", "trainings": 2, "train_wall_s": 1.0, "episodes": 2,
            "episode_seed": 0, "frameworks": {"meenv": table}, "runs": runs}
-    text = retrain.markdown(doc)
+    text = script.markdown(doc)
     assert "| ega-1 |" in text and "as retrained: ga > ega." in text
     json.dumps(runs, allow_nan=False)    # failed draws are null, not NaN
-    assert retrain.main([str(tmp_path / "nothing"), "--out", str(tmp_path / "r.json")]) == 2
+    assert script.main([str(tmp_path / "nothing"), "--out", str(tmp_path / "r.json")]) == 2
     err = capsys.readouterr().err
     assert "not a run directory" in err and len(err.strip().splitlines()) == 1
-    assert retrain.main([str(group), "--ppo", '{"bogus": 1}', "--out", str(tmp_path / "r.json")]) == 2
+    assert script.main([str(group), "--ppo", '{"bogus": 1}', "--out", str(tmp_path / "r.json")]) == 2
     err = capsys.readouterr().err
     assert "--ppo" in err and "bogus" in err and len(err.strip().splitlines()) == 1
