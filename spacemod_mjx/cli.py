@@ -603,7 +603,9 @@ class Retrain:
             raise UserError(f"{self.path}: every training failed (NaN); nothing to keep")
         finite = lambda x: float(x) if np.isfinite(x) else None
         success = np.array([np.nan if r is None else r["success_rate"] for r in reports])
-        doc = {"run": str(self.path), "id": best.record["id"], "env": cfg.env, "steps": self.steps,
+        command = (f"spacemod retrain {self.path} --steps {self.steps} --trainings {self.trainings} --seed "
+                   f"{self.seed} --episodes {self.episodes} --episode-seed {self.episode_seed}")
+        doc = {"command": command, "run": str(self.path), "id": best.record["id"], "env": cfg.env, "steps": self.steps,
                "seed": self.seed, "episodes": self.episodes, "episode_seed": self.episode_seed,
                "device": str(jax.devices()[0].device_kind), "train_wall_s": res.wall, "eval_wall_s": eval_wall,
                "record": {key: best.record[key] for key in ("fitness", "F", "success_rate")},

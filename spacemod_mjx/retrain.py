@@ -74,7 +74,7 @@ def train(seed: int, bests: Sequence[Best], trainings: int, configs: dict,
     i's key is ``ppo.member_keys(seed, P)[i]``)."""
     genomes, envs = members_of(bests, trainings)
     return ppo.train(seed, genomes, envs, configs["ppo"], configs["task"], configs["physics"],
-                     configs["morphology"], log=log)
+                     configs["morphology"], log=log, shard=True)
 
 
 def evaluate(result: ppo.Result, bests: Sequence[Best], trainings: int, configs: dict, episodes: int,

@@ -452,6 +452,7 @@ def test_retrain_keeps_the_training_of_the_highest_F_and_flies_them_all(tmp_path
     doc = json.loads((out / "trainings.json").read_text())
     F = [t["F"] for t in doc["trainings"]]
     assert len(F) == cfg.population and doc["kept"] == int(np.argmax(F))
+    assert doc["command"].startswith(f"spacemod retrain {run} --steps {cfg.ppo.total_steps} --trainings")
     assert all(t["eval"]["episodes"] == 4 for t in doc["trainings"])
     best = json.loads((run / "best" / "genome.json").read_text())
     assert json.loads((out / "genome.json").read_text())["modules"] == best["modules"]
