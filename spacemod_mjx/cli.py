@@ -579,6 +579,9 @@ class Retrain:
 
         if self.steps < 1 or self.trainings < 1 or self.episodes < 1:
             raise UserError("--steps, --trainings and --episodes must be at least 1")
+        if (self.path / "sweep.json").is_file():
+            raise UserError(f"{self.path}: a sweep, not a run; give one of its runs (PATH/<algo>-seed<k>), "
+                            "or use scripts/retrain_best.py for all of them")
         try:
             best = retrain.best_of(report.load(self.path))
         except (evolve.RunError, genome_json.GenomeError) as e:
@@ -598,7 +601,7 @@ class Retrain:
         t0 = time.perf_counter()
         reports = retrain.evaluate(res, [best], self.trainings, configs, self.episodes, self.episode_seed)
         eval_wall = time.perf_counter() - t0
-        k = retrain.kept(res.F)
+        k = retrain.kept(np.where(res.failed, np.nan, res.F))
         if k is None:
             raise UserError(f"{self.path}: every training failed (NaN); nothing to keep")
         finite = lambda x: float(x) if np.isfinite(x) else None

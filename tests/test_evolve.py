@@ -469,3 +469,7 @@ def test_retrain_keeps_the_training_of_the_highest_F_and_flies_them_all(tmp_path
     assert main(["retrain", str(tmp_path / "nothing")]) == 2
     err = capsys.readouterr().err
     assert "not a run directory" in err and len(err.strip().splitlines()) == 1
+    (tmp_path / "sweep.json").write_text("{}")
+    assert main(["retrain", str(tmp_path)]) == 2
+    err = capsys.readouterr().err
+    assert "a sweep, not a run" in err and len(err.strip().splitlines()) == 1
