@@ -553,7 +553,9 @@ class Eval:
 @dataclasses.dataclass(frozen=True)
 class Retrain:
     """Train a run's final best body again from scratch, several times and as long as asked, keep the
-    training of the highest F, and fly every training's policy on fresh episodes."""
+    training of the highest F, and fly every training's policy on fresh episodes.
+
+    The defaults (16 x 3.2M steps) take about two minutes on one GPU; on a CPU, ask for fewer steps."""
 
     path: Annotated[Path, tyro.conf.Positional]
     """A run directory (spacemod evolve, or one run of a sweep)."""

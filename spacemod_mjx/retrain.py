@@ -84,9 +84,10 @@ def evaluate(result: ppo.Result, bests: Sequence[Best], trainings: int, configs:
     genomes, envs = members_of(bests, trainings)
     env, models, in_axes, bodies = ppo.population_setup(genomes, envs, configs["task"], configs["physics"],
                                                         configs["morphology"])
-    members = jax.device_get(result.members)
+    # Only the policies travel: a member's whole state holds its training envs too.
+    normalizers, policies = jax.device_get((result.members.normalizer, result.members.params.policy))
     outs = policy_io.population_outcomes(env, models, in_axes, bodies, ppo.make_networks(configs["ppo"]),
-                                         members.normalizer, members.params.policy, episodes, seed)
+                                         normalizers, policies, episodes, seed)
     return [None if result.failed[j] else policy_io.summarize(*(x[j] for x in outs)) for j in range(len(genomes))]
 
 
