@@ -18,7 +18,9 @@ Writes, per environment E:
                         middle and last generation (Fig. 6)
     best/E_RUN/         each algorithm's best body over its seeds (the one
                         summary.json evaluates): genome.json, robot.xml and,
-                        where it was trained, policy/ for `spacemod eval`
+                        where it was trained, policy/ for `spacemod eval`;
+                        and retrained/ where `spacemod retrain` was run on
+                        the run (summary.json then has its "retrained" entry)
 and, over all sweeps:
     trajectories.png    one row per environment, in the order the sweeps are
                         given: that run's first and final best body flying
@@ -42,15 +44,38 @@ from spacemod_mjx import evolve, report, sweep
 from spacemod_mjx.io import atomic_write_text
 
 
-def copy_body(best: Path, dest: Path) -> None:
-    """A run's best/ (genome, MJCF, policy) to ``dest``, replacing it whole."""
+def copy_body(run: Path, dest: Path) -> None:
+    """A run's best/ (genome, MJCF, policy) to ``dest``, replacing it whole,
+    with the run's retrained/ (``spacemod retrain``), where it has one, as
+    ``dest``/retrained."""
+    best = run / "best"
     if not (best / "genome.json").is_file():
         raise evolve.RunError(f"{best}: no best body (was the sweep copied whole, or with spacemod pack?)")
     tmp = dest.with_name(dest.name + ".tmp")
     shutil.rmtree(tmp, ignore_errors=True)
     shutil.copytree(best, tmp)
+    if (run / "retrained" / "trainings.json").is_file():
+        shutil.copytree(run / "retrained", tmp / "retrained")
     shutil.rmtree(dest, ignore_errors=True)
     tmp.rename(dest)
+
+
+def retrained_entry(run: Path) -> dict:
+    """The summary of ``spacemod retrain RUN`` ({} if it was not run): the kept
+    policy's fresh-episode success and every training's mean, with their steps."""
+    path = run / "retrained" / "trainings.json"
+    if not path.is_file():
+        return {}
+    try:
+        doc = json.loads(path.read_text())
+        success = [t["eval"]["success_rate"] for t in doc["trainings"] if t["eval"] is not None]
+        kept = doc["trainings"][doc["kept"]]["eval"]
+        return {"retrained": {"steps": doc["steps"], "trainings": len(doc["trainings"]),
+                              "episodes": doc["episodes"], "episode_seed": doc["episode_seed"],
+                              "kept_success_rate": kept["success_rate"], "kept_fuel_used": kept["mean_fuel_used"],
+                              "success_rate_mean": sum(success) / len(success), "command": doc.get("command")}}
+    except (json.JSONDecodeError, KeyError, TypeError, IndexError, ZeroDivisionError) as e:
+        raise evolve.RunError(f"{path}: unusable ({e!r})") from None
 
 
 def trajectory_seed(run: report.Run, seed: int, capturing: int) -> tuple[int, str]:
@@ -78,13 +103,16 @@ def publish(sweep_dir: Path, out: Path, seed: int, capturing: int = 0) -> tuple[
         raise evolve.RunError(f"{sweep_dir}: no summary.json (the sweep has not finished; "
                               f"spacemod sweep --resume {sweep_dir})")
     summary = json.loads(path.read_text())[env]
+    for algo in algos:
+        if "best_run" in summary[algo]:
+            summary[algo].update(retrained_entry(sweep_dir / summary[algo]["best_run"]))
     for name in (f"fitness_{env}.png", f"frameworks_{env}.png", f"bodies_{env}.png"):
         if (sweep_dir / "plots" / name).is_file():
             shutil.copyfile(sweep_dir / "plots" / name, out / name)
     for algo in algos:
         if "best_run" in summary[algo]:
             name = summary[algo]["best_run"]
-            copy_body(sweep_dir / name / "best", out / "best" / f"{env}_{name}")
+            copy_body(sweep_dir / name, out / "best" / f"{env}_{name}")
     best = summary[algos[0]].get("best_run") or sweep.run_name(algos[0], seeds[0])
     run = report.load(sweep_dir / best)
     seed, title = trajectory_seed(run, seed, capturing)

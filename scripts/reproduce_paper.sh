@@ -46,6 +46,16 @@ else
     spacemod sweep --preset "$preset" --env meenv --algos ega ga random --also feenv:ega --seeds 0 1 2 \
         --generations "$generations" --out "$runs" "${limit[@]}" "${flags[@]}"
 fi
+# MEEnv's best EGA body gets a policy trained four times as long as the
+# sweep's, whose policy is one 800k-step draw: 16 trainings from scratch,
+# the one of the highest training F kept, each flown on 256 fresh episodes
+# (`spacemod retrain`, docs/evolution.md; about 2 min on one GPU, not
+# bounded by TIME_LIMIT). Done once; publishing copies it beside the body.
+best=$(python -c 'import json, sys; print(json.load(open(sys.argv[1]))["meenv"]["ega"]["best_run"])' \
+    "$runs/meenv/summary.json")
+if [[ ! -f $runs/meenv/$best/retrained/trainings.json ]]; then
+    spacemod retrain "$runs/meenv/$best"
+fi
 # The trajectory figure (the paper's Fig. 8 shows captures) flies the first
 # of episode seeds 0-15 in which each final best body captures; its title
 # names the seed and says it was chosen so.

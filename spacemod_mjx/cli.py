@@ -555,12 +555,13 @@ class Retrain:
     """Train a run's final best body again from scratch, several times and as long as asked, keep the
     training of the highest F, and fly every training's policy on fresh episodes.
 
-    The defaults (16 x 3.2M steps) take about two minutes on one GPU; on a CPU, ask for fewer steps."""
+    For a paper-preset run the defaults (16 x 3.2M steps) take about two minutes on one GPU."""
 
     path: Annotated[Path, tyro.conf.Positional]
     """A run directory (spacemod evolve, or one run of a sweep)."""
-    steps: int = 3_200_000
-    """Environment steps per training (the run's own PPO config otherwise)."""
+    steps: int | None = None
+    """Environment steps per training; default four times the run's own (3.2M
+    for the paper preset's 800k). The run's PPO config otherwise."""
     trainings: int = 16
     """Trainings from scratch, all in one program; training i has the key ppo.member_keys(seed, K)[i]."""
     seed: int = 0
@@ -579,7 +580,7 @@ class Retrain:
         from spacemod_mjx import evolve, genome_json, mjcf, policy_io, report, retrain
         from spacemod_mjx.io import atomic_write_text, staging_dir
 
-        if self.steps < 1 or self.trainings < 1 or self.episodes < 1:
+        if (self.steps is not None and self.steps < 1) or self.trainings < 1 or self.episodes < 1:
             raise UserError("--steps, --trainings and --episodes must be at least 1")
         if (self.path / "sweep.json").is_file():
             raise UserError(f"{self.path}: a sweep, not a run; give one of its runs (PATH/<algo>-seed<k>), "
@@ -594,7 +595,8 @@ class Retrain:
             raise UserError(f"{out}: exists and is not a directory")
         cfg = best.run.cfg
         configs = {**retrain.shared_configs([best]), "genome": cfg.genome}
-        configs["ppo"] = dataclasses.replace(cfg.ppo, total_steps=self.steps)
+        steps = 4 * cfg.ppo.total_steps if self.steps is None else self.steps
+        configs["ppo"] = dataclasses.replace(cfg.ppo, total_steps=steps)
         print(f"{self.path}: final best id {best.record['id']} (MA {best.record['fitness']:.1f}, F "
               f"{best.record['F']:.1f}; {len(best.design_F)} training(s) of its design in the run), "
               f"{self.trainings} training(s) of {configs['ppo'].num_updates * configs['ppo'].steps_per_update} "
@@ -608,9 +610,9 @@ class Retrain:
             raise UserError(f"{self.path}: every training failed (NaN); nothing to keep")
         finite = lambda x: float(x) if np.isfinite(x) else None
         success = np.array([np.nan if r is None else r["success_rate"] for r in reports])
-        command = (f"spacemod retrain {self.path} --steps {self.steps} --trainings {self.trainings} --seed "
+        command = (f"spacemod retrain {self.path} --steps {steps} --trainings {self.trainings} --seed "
                    f"{self.seed} --episodes {self.episodes} --episode-seed {self.episode_seed}")
-        doc = {"command": command, "run": str(self.path), "id": best.record["id"], "env": cfg.env, "steps": self.steps,
+        doc = {"command": command, "run": str(self.path), "id": best.record["id"], "env": cfg.env, "steps": steps,
                "seed": self.seed, "episodes": self.episodes, "episode_seed": self.episode_seed,
                "device": str(jax.devices()[0].device_kind), "train_wall_s": res.wall, "eval_wall_s": eval_wall,
                "record": {key: best.record[key] for key in ("fitness", "F", "success_rate")},

@@ -390,6 +390,10 @@ def comparison(out, base: EvolveConfig, algos: Sequence[str], seeds: Sequence[in
             dry = f"; {ended['tank_empty']:.0%} ended with an empty tank" if ended.get("tank_empty") else ""
             outcome = (f"success {e['best_success_rate']:.2f}, fuel {e['best_fuel_used']:.2f} kg{dry} "
                        f"({e['eval_episodes']} episodes; {e['best_run']}, id {e['best_id']})")
+        if e.get("retrained"):      # written by publish_reproduction where spacemod retrain was run
+            r = e["retrained"]
+            outcome += (f"; retrained {r['trainings']} x {r['steps']:,} steps: the kept policy "
+                        f"{r['kept_success_rate']:.2f}, the trainings' mean {r['success_rate_mean']:.2f}")
         paper = PAPER.get(env, {}).get(algo)
         paper_text = "-" if paper is None else (fmt(paper[1]) if paper[0] is None else f"{paper[0]} → {paper[1]}")
         finite_means = [m for m in e["final_mean_fitness"] if m is not None]

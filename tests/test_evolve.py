@@ -461,9 +461,11 @@ def test_retrain_keeps_the_training_of_the_highest_F_and_flies_them_all(tmp_path
     assert f"kept training {doc['kept']} of {cfg.population}" in capsys.readouterr().out
     # The kept policy is an ordinary checkpoint.
     assert main(["eval", str(out / "policy"), "--episodes", "2"]) == 0
-    # Run again, the output is replaced whole and nothing is left beside it.
-    assert main(args + ["--seed", "1"]) == 0
-    assert json.loads((out / "trainings.json").read_text())["seed"] == 1
+    # Run again, by default four times as long as the run trained: the
+    # output is replaced whole and nothing is left beside it.
+    assert main(["retrain", str(run), "--trainings", str(cfg.population), "--episodes", "4", "--seed", "1"]) == 0
+    doc = json.loads((out / "trainings.json").read_text())
+    assert doc["seed"] == 1 and doc["steps"] == 4 * cfg.ppo.total_steps
     assert sorted(p.name for p in run.iterdir() if p.name.startswith(".retrained")) == []
     capsys.readouterr()
     assert main(["retrain", str(tmp_path / "nothing")]) == 2

@@ -356,6 +356,22 @@ def test_publish_reproduction_merges_finished_sweeps(tmp_path, capsys):
         body = out / "best" / f"{env}_ega-seed1"
         assert (body / "genome.json").read_bytes() == (group / env / "ega-seed1" / "best" / "genome.json").read_bytes()
         assert (body / "robot.xml").is_file() and not (out / "best" / f"{env}_ega-seed1.tmp").exists()
+    # A run retrained (spacemod retrain) is published with its retraining.
+    retrained = me / "ega-seed1" / "retrained"
+    retrained.mkdir()
+    evals = [{"success_rate": 0.5, "mean_fuel_used": 0.25}, {"success_rate": 1.0, "mean_fuel_used": 0.5}]
+    (retrained / "trainings.json").write_text(json.dumps({
+        "command": "spacemod retrain X", "steps": 100, "episodes": 4, "episode_seed": 7, "kept": 1,
+        "trainings": [{"F": 1.0, "eval": evals[0]}, {"F": 2.0, "eval": evals[1]}]}))
+    assert publish.main([str(group), "--out", str(tmp_path / "retrained")]) == 0
+    entry = json.loads((tmp_path / "retrained" / "summary.json").read_text())["meenv"]["ega"]["retrained"]
+    assert entry["kept_success_rate"] == 1.0 and entry["success_rate_mean"] == 0.75 and entry["trainings"] == 2
+    assert (tmp_path / "retrained" / "best" / "meenv_ega-seed1" / "retrained" / "trainings.json").is_file()
+    assert "retrained 2 x 100 steps: the kept policy 1.00" in (tmp_path / "retrained" / "comparison.md").read_text()
+    (retrained / "trainings.json").write_text("{}")
+    assert publish.main([str(me), "--out", str(tmp_path / "retrained")]) == 2
+    assert "trainings.json: unusable" in capsys.readouterr().err
+    shutil.rmtree(retrained)
     capsys.readouterr()
     assert publish.main([str(fe), str(fe), "--out", str(out)]) == 2
     assert "a second sweep on feenv" in capsys.readouterr().err
