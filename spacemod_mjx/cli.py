@@ -578,7 +578,7 @@ class Retrain:
         import jax
 
         from spacemod_mjx import evolve, genome_json, mjcf, policy_io, report, retrain
-        from spacemod_mjx.io import atomic_write_text, staging_dir
+        from spacemod_mjx.io import atomic_write_text, move_into_place, staging_dir
 
         if (self.steps is not None and self.steps < 1) or self.trainings < 1 or self.episodes < 1:
             raise UserError("--steps, --trainings and --episodes must be at least 1")
@@ -632,13 +632,7 @@ class Retrain:
         except BaseException:
             shutil.rmtree(tmp, ignore_errors=True)
             raise
-        # An earlier output is moved aside before the new one takes its name, so that OUT is always whole.
-        old = staging_dir(out.parent, out.name + ".old") if out.exists() else None
-        if old is not None:
-            out.rename(old / "x")
-        tmp.rename(out)
-        if old is not None:
-            shutil.rmtree(old, ignore_errors=True)
+        move_into_place(tmp, out)
         ok = success[np.isfinite(success)]
         print(f"kept training {k} of {self.trainings} (F {res.F[k]:.1f}, the highest): success "
               f"{success[k]:.1%} on {self.episodes} fresh episodes; over all trainings {ok.mean():.1%} "

@@ -491,15 +491,11 @@ def _replace_dir(source: Path, dest: Path) -> None:
     """Copy a folder over ``dest`` so that ``dest`` is always whole (copy, then rename)."""
     import tempfile
 
+    from spacemod_mjx.io import move_into_place
+
     tmp = Path(tempfile.mkdtemp(prefix=f".{dest.name}.", dir=dest.parent))
     shutil.copytree(source, tmp / "x")
-    if dest.exists():
-        old = Path(tempfile.mkdtemp(prefix=f".{dest.name}.old.", dir=dest.parent))
-        dest.rename(old / "x")
-        (tmp / "x").rename(dest)
-        shutil.rmtree(old, ignore_errors=True)
-    else:
-        (tmp / "x").rename(dest)
+    move_into_place(tmp / "x", dest)
     shutil.rmtree(tmp, ignore_errors=True)
 
 

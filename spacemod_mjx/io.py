@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import os
+import shutil
 import tempfile
 from pathlib import Path
 from typing import Callable
@@ -81,3 +82,17 @@ def staging_dir(parent, name: str) -> Path:
     tmp = Path(tempfile.mkdtemp(prefix=f".{name}.", dir=parent))
     os.chmod(tmp, 0o777 & ~_UMASK)
     return tmp
+
+
+def move_into_place(built, dest) -> None:
+    """Rename the folder ``built`` to ``dest``, replacing any folder there, so
+    that ``dest`` is always whole: an old one is moved aside first and removed
+    after."""
+    built, dest = Path(built), Path(dest)
+    old = None
+    if dest.exists():
+        old = Path(tempfile.mkdtemp(prefix=f".{dest.name}.old.", dir=dest.parent))
+        os.replace(dest, old / "x")
+    os.replace(built, dest)
+    if old is not None:
+        shutil.rmtree(old, ignore_errors=True)

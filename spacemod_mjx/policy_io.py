@@ -19,7 +19,6 @@ import dataclasses
 import json
 import os
 import shutil
-import tempfile
 from pathlib import Path
 from typing import Sequence
 
@@ -30,7 +29,7 @@ import numpy as np
 
 from spacemod_mjx import genome_json
 from spacemod_mjx.config import GenomeConfig, MorphologyConfig, PhysicsConfig, PPOConfig, TaskConfig
-from spacemod_mjx.io import staging_dir
+from spacemod_mjx.io import move_into_place, staging_dir
 
 FORMAT = "spacemod-policy/5"
 """/5: TaskConfig.plan replaces observe_plan, and MEEnv observes the cheapest
@@ -83,13 +82,7 @@ def save_member(path, genome, env_name: str, configs: dict, params, normalizer,
         for f in tmp.iterdir():
             with open(f, "rb") as fh:
                 os.fsync(fh.fileno())
-        old = None
-        if path.exists():
-            old = Path(tempfile.mkdtemp(prefix=f".{path.name}.old.", dir=path.parent))
-            os.replace(path, old / "x")
-        os.replace(tmp, path)
-        if old is not None:
-            shutil.rmtree(old, ignore_errors=True)
+        move_into_place(tmp, path)
     except BaseException:
         shutil.rmtree(tmp, ignore_errors=True)
         raise

@@ -19,13 +19,11 @@ Scalars, with the generation as the step:
 
 from __future__ import annotations
 
-import shutil
-import tempfile
 from pathlib import Path
 
 import numpy as np
 
-from spacemod_mjx.io import staging_dir
+from spacemod_mjx.io import move_into_place, staging_dir
 
 
 def _mean(values):
@@ -62,11 +60,5 @@ def write(run: Path, records: list[dict], population_history: list[tuple[int, np
             writer.add_scalar("children/train_seconds", float(t["train_seconds"]), t["generation"])
     finally:
         writer.close()
-    old = None
-    if dest.exists():
-        old = Path(tempfile.mkdtemp(prefix=".tensorboard.old.", dir=run))
-        dest.rename(old / "x")
-    tmp.rename(dest)
-    if old is not None:
-        shutil.rmtree(old, ignore_errors=True)
+    move_into_place(tmp, dest)
     return dest
